@@ -1,0 +1,32 @@
+"""What both controllers share: the measurement they read and small helpers."""
+from __future__ import annotations
+
+from collections import namedtuple
+from typing import Tuple
+
+# The plant outputs a controller reads, by the plant's names (plant/wmr.py OUTPUT_NAMES).
+MEAS_NAMES = ("x", "y", "theta", "x_dot", "y_dot", "theta_dot",
+              "x_ddot", "y_ddot", "theta_ddot", "phi_dot_R", "phi_dot_L")
+Measurement = namedtuple("Measurement", MEAS_NAMES)
+
+# Reference inputs used when the controller's trajectory parameter is 0 (FROM_INPUTS).
+REF_NAMES = ("x_ref", "y_ref", "x_ref_dot", "y_ref_dot", "x_ref_ddot", "y_ref_ddot",
+             "x_ref_dddot", "y_ref_dddot")
+REF_UNITS = ("m", "m", "m/s", "m/s", "m/s2", "m/s2", "m/s3", "m/s3")
+
+
+def sgn(v: float) -> float:
+    """Sign with sgn(0) = 0, as in eq (22)."""
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+
+
+def saturate(tau: Tuple[float, float], tau_max: float) -> Tuple[float, float]:
+    """Clamp each wheel torque to +-tau_max (N.m); tau_max = 0 means no limit."""
+    if tau_max <= 0.0:
+        return tau
+    return (min(max(tau[0], -tau_max), tau_max), min(max(tau[1], -tau_max), tau_max))
+
+
+def tracking_error(m: Measurement, ref) -> Tuple[float, float]:
+    """e at M in the world frame: reference minus M (m)."""
+    return ref[0] - m.x, ref[1] - m.y

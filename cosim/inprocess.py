@@ -1,0 +1,61 @@
+"""The closed loop called in-process: the models' functions directly, no FMI.
+
+The reference for tests and benchmarks: the FMU co-simulation must reproduce it.
+Order per step k (t_k = t0 + k h), the same as the master's Gauss-Seidel order:
+the controller samples the plant outputs at t_k and computes tau_k, then the plant
+integrates [t_k, t_k+1] with tau_k held.
+"""
+from __future__ import annotations
+
+from typing import Dict, Optional
+
+import numpy as np
+
+from controller.asmc import Asmc, AsmcParams
+from controller.common import MEAS_NAMES, Measurement
+from controller.dosm import Dosm, DosmParams
+from controller.reference import BUILTIN, CIRCLE
+from plant.wmr import OUTPUT_NAMES, Plant, PlantParams
+
+_MEAS_IDX = tuple(OUTPUT_NAMES.index(n) for n in MEAS_NAMES)
+
+
+def make_controller(kind: str, overrides: Optional[Dict] = None):
+    """An Asmc or Dosm instance from its name ('asmc' or 'dosm') and parameter overrides."""
+    overrides = overrides or {}
+    if kind == "asmc":
+        return Asmc(AsmcParams.from_dict(overrides))
+    if kind == "dosm":
+        return Dosm(DosmParams.from_dict(overrides))
+    raise ValueError(f"unknown controller {kind!r}: use 'asmc' or 'dosm'")
+
+
+def run_closed_loop(controller: str = "asmc", trajectory: int = CIRCLE, stop_time: float = 40.0,
+                    step: float = 1e-3, plant: Optional[Dict] = None,
+                    ctrl: Optional[Dict] = None, t0: float = 0.0) -> Dict[str, np.ndarray]:
+    """Simulate and return arrays: time, plant outputs, tau_R, tau_L and the diagnostics."""
+    pl = Plant(PlantParams.from_dict(plant or {}))
+    pl.reset(t0)
+    law = make_controller(controller, ctrl)
+    ref_fn = BUILTIN[trajectory]
+    n = int(round((stop_time - t0) / step))
+    diag_names = tuple(law.diag)
+    rows = np.empty((n + 1, len(OUTPUT_NAMES)))
+    taus = np.empty((n + 1, 2))
+    diags = np.empty((n + 1, len(diag_names)))
+    for k in range(n + 1):
+        t = t0 + k * step
+        y = pl.outputs()
+        m = Measurement(*[y[i] for i in _MEAS_IDX])
+        tau = law.step(t, step, m, ref_fn(t))
+        rows[k] = y
+        taus[k] = tau
+        dg = law.diag
+        diags[k] = [dg[nm] for nm in diag_names]
+        if k < n:
+            pl.step(t, step, tau[0], tau[1])
+    out = {"time": t0 + step * np.arange(n + 1)}
+    out.update({nm: rows[:, i] for i, nm in enumerate(OUTPUT_NAMES)})
+    out["tau_R"], out["tau_L"] = taus[:, 0], taus[:, 1]
+    out.update({nm: diags[:, i] for i, nm in enumerate(diag_names)})
+    return out

@@ -1,0 +1,70 @@
+"""Run metrics, all SI, from sampled signals (one sample per communication step)."""
+from __future__ import annotations
+
+import math
+from typing import Dict, Optional
+
+import numpy as np
+
+METRIC_KEYS = (
+    "max_error_after_10s_m", "max_ex_after_2s_m", "settle_time_5cm_s", "peak_torque_Nm",
+    "peak_torque_after_4s_Nm", "torque_ripple_rms_after_4s_Nm", "torque_tv_per_s",
+)
+
+
+def centred_moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    """Centred moving average over ``window`` samples (made odd), shrinking at the ends."""
+    half = max(int(window) // 2, 0)
+    c = np.concatenate(([0.0], np.cumsum(x, dtype=float)))
+    idx = np.arange(len(x))
+    lo = np.clip(idx - half, 0, len(x))
+    hi = np.clip(idx + half + 1, 0, len(x))
+    return (c[hi] - c[lo]) / (hi - lo)
+
+
+def _max_after(t: np.ndarray, v: np.ndarray, t_from: float) -> Optional[float]:
+    sel = t >= t_from - 1e-12
+    return float(np.max(v[sel])) if np.any(sel) else None
+
+
+def settle_time(t: np.ndarray, err: np.ndarray, band: float) -> Optional[float]:
+    """Last time (s) the error exceeds ``band``; None if it ends outside the band."""
+    out = np.nonzero(err > band)[0]
+    if len(out) == 0:
+        return float(t[0])
+    last = out[-1]
+    if last == len(t) - 1:
+        return None
+    return float(t[last + 1])
+
+
+def compute_metrics(t: np.ndarray, e_x: np.ndarray, e_y: np.ndarray, tau_R: np.ndarray,
+                    tau_L: np.ndarray, step: float) -> Dict[str, Optional[float]]:
+    """The metrics of metrics.json from the time (s), the error at M (m) and torques (N.m)."""
+    t = np.asarray(t, dtype=float)
+    err = np.hypot(e_x, e_y)
+    taus = np.vstack([tau_R, tau_L])
+    abs_tau = np.max(np.abs(taus), axis=0)
+    window = max(1, int(round(0.05 / step)))
+    ripple = None
+    sel4 = t >= 4.0 - 1e-12
+    if np.any(sel4):
+        ripple = 0.0
+        for tau in (tau_R, tau_L):
+            resid = tau - centred_moving_average(tau, window)
+            ripple = max(ripple, float(math.sqrt(np.mean(resid[sel4] ** 2))))
+    sel1 = t >= 1.0 - 1e-12
+    tv = None
+    if np.count_nonzero(sel1) >= 2:
+        ts = t[sel1]
+        dur = ts[-1] - ts[0]
+        tv = float(np.sum(np.abs(np.diff(taus[:, sel1], axis=1))) / dur) if dur > 0 else None
+    return {
+        "max_error_after_10s_m": _max_after(t, err, 10.0),
+        "max_ex_after_2s_m": _max_after(t, np.abs(e_x), 2.0),
+        "settle_time_5cm_s": settle_time(t, err, 0.05),
+        "peak_torque_Nm": float(np.max(abs_tau)) if len(t) else None,
+        "peak_torque_after_4s_Nm": _max_after(t, abs_tau, 4.0),
+        "torque_ripple_rms_after_4s_Nm": ripple,
+        "torque_tv_per_s": tv,
+    }

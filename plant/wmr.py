@@ -1,0 +1,232 @@
+"""The slip-disturbed WMR plant: eqs (1)-(3) with input disturbance (27) and slips (28).
+
+State ``(x, y, theta, phi_R, phi_L, phi_dot_R, phi_dot_L)``: pose of the axle centre M
+(m, m, rad), wheel angles (rad) and wheel speeds (rad/s).  Inputs tau_R, tau_L (N.m).
+Plain floats and ``math`` only: this code runs inside the plant FMU at every step.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Tuple
+
+from plant.params import param
+from plant.robot import WmrParams, coriolis_gain, mass_matrix, slip_gains
+
+ONSET_DROP = 0
+ONSET_IMPULSE = 1
+ONSET_SMOOTH = 2
+
+# Order of Plant.outputs(); the FMU, the controllers' inputs and the recordings use these names.
+OUTPUT_NAMES = (
+    "x", "y", "theta", "phi_R", "phi_L", "phi_dot_R", "phi_dot_L",
+    "x_dot", "y_dot", "theta_dot", "x_ddot", "y_ddot", "theta_ddot",
+    "v", "omega",
+    "gamma_dot_R", "gamma_dot_L", "eta_dot", "tau_d_R", "tau_d_L",
+)
+OUTPUT_UNITS = (
+    "m", "m", "rad", "rad", "rad", "rad/s", "rad/s",
+    "m/s", "m/s", "rad/s", "m/s2", "m/s2", "rad/s2",
+    "m/s", "rad/s",
+    "m/s", "m/s", "m/s", "N.m", "N.m",
+)
+OUTPUT_DOCS = (
+    "x of the axle centre M, world frame", "y of the axle centre M, world frame", "heading",
+    "right wheel angle", "left wheel angle", "right wheel speed", "left wheel speed",
+    "world-frame velocity of M, x", "world-frame velocity of M, y", "yaw rate",
+    "world-frame acceleration of M, x", "world-frame acceleration of M, y", "yaw acceleration",
+    "forward speed of M including slip, eq (1)", "yaw rate including slip, eq (1)",
+    "longitudinal slip rate acting on the right wheel, eq (28)",
+    "longitudinal slip rate acting on the left wheel, eq (28)",
+    "lateral slip rate acting along the axle, eq (28)",
+    "input disturbance torque acting on the right wheel, eq (27)",
+    "input disturbance torque acting on the left wheel, eq (27)",
+)
+
+
+@dataclass(frozen=True)
+class PlantParams(WmrParams):
+    """The true robot, its disturbances, its initial pose and its integrator."""
+
+    x0: float = param(5.0, "m", "initial x of M (paper case 1)")
+    y0: float = param(-3.2, "m", "initial y of M (paper case 1)")
+    theta0: float = param(math.pi / 2, "rad", "initial heading (paper case 1)")
+    dist_on: int = param(1, "1", "input disturbance (27): 1 on, 0 off", choices={0: "off", 1: "on"})
+    dist_t_on: float = param(0.0, "s", "time the input disturbance starts")
+    dist_bias_R: float = param(2.0, "N.m", "constant part of tau_d on the right wheel, eq (27)")
+    dist_bias_L: float = param(1.0, "N.m", "constant part of tau_d on the left wheel, eq (27)")
+    dist_amp_R: float = param(1.0, "N.m", "amplitude of the sine on the right wheel, eq (27)")
+    dist_amp_L: float = param(1.0, "N.m", "amplitude of the cosine on the left wheel, eq (27)")
+    dist_freq: float = param(0.1, "rad/s", "angular frequency of tau_d, eq (27)")
+    slip_on: int = param(1, "1", "wheel slips (28): 1 on, 0 off", choices={0: "off", 1: "on"})
+    slip_t_on: float = param(2.0, "s", "onset time of the slips, eq (28) (notes item 8)")
+    slip_amp_R: float = param(0.3, "m/s", "amplitude of gamma_dot_R = A sin(w t), eq (28)")
+    slip_amp_L: float = param(0.3, "m/s", "amplitude of gamma_dot_L = A cos(w t), eq (28)")
+    slip_freq: float = param(2.0, "rad/s", "angular frequency w of the longitudinal slips, eq (28)")
+    eta_dot_slip: float = param(0.2, "m/s", "lateral slip rate eta_dot after onset, eq (28)")
+    slip_onset: int = param(ONSET_DROP, "1",
+                            "slip onset (notes item 7): 0 drop the Dirac, 1 momentum jump, 2 smooth ramp",
+                            choices={0: "drop", 1: "impulse", 2: "smooth"})
+    slip_ramp_time: float = param(0.05, "s", "ramp length when slip_onset = 2", lo=0.0, lo_open=True)
+    n_substeps: int = param(1, "1", "RK4 substeps per communication step",
+                            lo=1, hi=100000, integer=True)
+
+
+def disturbance(t: float, p: PlantParams) -> Tuple[float, float]:
+    """Input disturbance tau_d of eq (27), N.m."""
+    if not p.dist_on or t < p.dist_t_on:
+        return 0.0, 0.0
+    w = p.dist_freq * t
+    return p.dist_bias_R + p.dist_amp_R * math.sin(w), p.dist_bias_L + p.dist_amp_L * math.cos(w)
+
+
+def slips(t: float, p: PlantParams) -> Tuple[float, float, float, float, float, float]:
+    """Slip rates and their derivatives, eq (28) and notes item 7.
+
+    Returns (gamma_dot_R, gamma_dot_L, eta_dot) in m/s and
+    (gamma_ddot_R, gamma_ddot_L, eta_ddot) in m/s2.
+    """
+    if not p.slip_on or t < p.slip_t_on:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    w = p.slip_freq
+    sw, cw = math.sin(w * t), math.cos(w * t)
+    gr, gl, eta = p.slip_amp_R * sw, p.slip_amp_L * cw, p.eta_dot_slip
+    grd, gld = p.slip_amp_R * w * cw, -p.slip_amp_L * w * sw
+    if p.slip_onset == ONSET_SMOOTH:
+        u = (t - p.slip_t_on) / p.slip_ramp_time
+        if u < 1.0:
+            # C1 smoothstep: the Dirac of the step becomes a finite pulse of the same area
+            sig = u * u * (3.0 - 2.0 * u)
+            sig_dot = 6.0 * u * (1.0 - u) / p.slip_ramp_time
+            return (sig * gr, sig * gl, sig * eta,
+                    sig * grd + sig_dot * gr, sig * gld + sig_dot * gl, sig_dot * eta)
+    return gr, gl, eta, grd, gld, 0.0
+
+
+class WmrModel:
+    """Precomputed constants of eq (3) for one parameter set (kept as plain floats)."""
+
+    __slots__ = ("p", "r", "b", "m11", "m12", "det", "beta", "q1", "q2", "c", "g")
+
+    def __init__(self, p: WmrParams):
+        self.p = p
+        self.r, self.b = p.r, p.b
+        self.m11, self.m12 = mass_matrix(p)
+        self.det = self.m11 * self.m11 - self.m12 * self.m12
+        self.beta = coriolis_gain(p)
+        self.q1, self.q2, self.c, self.g = slip_gains(p)
+
+    def solve_m(self, f_r: float, f_l: float) -> Tuple[float, float]:
+        """M^-1 [f_r, f_l] for the symmetric M of eq (3)."""
+        inv = 1.0 / self.det
+        return ((self.m11 * f_r - self.m12 * f_l) * inv, (self.m11 * f_l - self.m12 * f_r) * inv)
+
+
+def derivatives(t, s, tau_R, tau_L, model: WmrModel, p: PlantParams):
+    """Right-hand side of eqs (1)-(3): ds/dt and the world-frame acceleration of M.
+
+    Returns (ds, (x_ddot, y_ddot, theta_ddot), (v, omega), slip tuple, tau_d tuple).
+    """
+    x, y, th, _, _, wr, wl = s
+    gr, gl, eta, grd, gld, etad = slips(t, p)
+    tdr, tdl = disturbance(t, p)
+    r, b = model.r, model.b
+    v = 0.5 * (r * (wr + wl) + gr + gl)                     # eq (1)
+    om = (r * (wr - wl) + gr - gl) / (2.0 * b)              # eq (1)
+    c, sn = math.cos(th), math.sin(th)
+    # eq (3) with notes items 3-6: M v_dot = tau - B v - Q gamma_ddot - C eta_dot - G eta_ddot - tau_d
+    bw = model.beta * om
+    ceta = model.c * om * eta
+    fr = tau_R - bw * wl - (model.q1 * grd + model.q2 * gld) - ceta - model.g * etad - tdr
+    fl = tau_L + bw * wr - (model.q2 * grd + model.q1 * gld) - ceta + model.g * etad - tdl
+    ar, al = model.solve_m(fr, fl)
+    v_dot = 0.5 * (r * (ar + al) + grd + gld)
+    om_dot = (r * (ar - al) + grd - gld) / (2.0 * b)
+    x_dot = v * c - eta * sn                                # eq (2)
+    y_dot = v * sn + eta * c
+    x_ddot = v_dot * c - v * sn * om - etad * sn - eta * c * om
+    y_ddot = v_dot * sn + v * c * om + etad * c - eta * sn * om
+    ds = (x_dot, y_dot, om, wr, wl, ar, al)
+    return ds, (x_ddot, y_ddot, om_dot), (v, om), (gr, gl, eta), (tdr, tdl)
+
+
+def rk4_step(t, s, dt, tau_R, tau_L, model, p):
+    """One classical RK4 step of length dt (s) with the torques held."""
+    k1 = derivatives(t, s, tau_R, tau_L, model, p)[0]
+    h2 = 0.5 * dt
+    s2 = tuple(si + h2 * ki for si, ki in zip(s, k1))
+    k2 = derivatives(t + h2, s2, tau_R, tau_L, model, p)[0]
+    s3 = tuple(si + h2 * ki for si, ki in zip(s, k2))
+    k3 = derivatives(t + h2, s3, tau_R, tau_L, model, p)[0]
+    s4 = tuple(si + dt * ki for si, ki in zip(s, k3))
+    k4 = derivatives(t + dt, s4, tau_R, tau_L, model, p)[0]
+    w = dt / 6.0
+    return tuple(si + w * (a + 2.0 * b_ + 2.0 * c + d)
+                 for si, a, b_, c, d in zip(s, k1, k2, k3, k4))
+
+
+class Plant:
+    """The plant as a sampled system: step() over one communication step, outputs() after it."""
+
+    def __init__(self, p: PlantParams = PlantParams()):
+        self.p = p
+        self.model = WmrModel(p)
+        self.reset()
+
+    def reset(self, t0: float = 0.0) -> None:
+        p = self.p
+        self.t = t0
+        self.state = (p.x0, p.y0, p.theta0, 0.0, 0.0, 0.0, 0.0)
+        self.tau = (0.0, 0.0)
+        # the onset impulse (notes item 7) is applied once, when a substep first reaches slip_t_on
+        self.impulse_done = not (p.slip_on and p.slip_onset == ONSET_IMPULSE) or t0 > p.slip_t_on
+
+    def _apply_impulse(self) -> None:
+        """Momentum jump M dv = -(Q d(gamma_dot) + G d(eta_dot)) of the slip step (notes item 7)."""
+        p, m = self.p, self.model
+        w = p.slip_freq * p.slip_t_on
+        dgr, dgl, deta = p.slip_amp_R * math.sin(w), p.slip_amp_L * math.cos(w), p.eta_dot_slip
+        fr = -(m.q1 * dgr + m.q2 * dgl) - m.g * deta
+        fl = -(m.q2 * dgr + m.q1 * dgl) + m.g * deta
+        ar, al = m.solve_m(fr, fl)
+        x, y, th, pr, pl, wr, wl = self.state
+        self.state = (x, y, th, pr, pl, wr + ar, wl + al)
+        self.impulse_done = True
+
+    def step(self, t: float, h: float, tau_R: float, tau_L: float) -> None:
+        """Advance from t to t + h (s) with the torques (N.m) held, RK4 with n_substeps."""
+        n = self.p.n_substeps
+        dt = h / n
+        s = self.state
+        for i in range(n):
+            ti = t + i * dt
+            if not self.impulse_done and ti + dt > self.p.slip_t_on:
+                self.state = s
+                self._apply_impulse()
+                s = self.state
+            s = rk4_step(ti, s, dt, tau_R, tau_L, self.model, self.p)
+        self.state = s
+        self.t = t + h
+        self.tau = (tau_R, tau_L)
+
+    def outputs(self) -> Tuple[float, ...]:
+        """Sensor values at the current time, in OUTPUT_NAMES order.
+
+        Accelerations use the torques held over the last step: an accelerometer read at
+        the sample has not yet seen the torque the controller is about to apply.
+        """
+        ds, acc, vw, sl, td = derivatives(self.t, self.state, self.tau[0], self.tau[1],
+                                          self.model, self.p)
+        x, y, th, pr, pl, wr, wl = self.state
+        return (x, y, th, pr, pl, wr, wl, ds[0], ds[1], ds[2], acc[0], acc[1], acc[2],
+                vw[0], vw[1], sl[0], sl[1], sl[2], td[0], td[1])
+
+    def get_state(self):
+        return {"t": self.t, "state": list(self.state), "tau": list(self.tau),
+                "impulse_done": self.impulse_done}
+
+    def set_state(self, st) -> None:
+        self.t = float(st["t"])
+        self.state = tuple(float(v) for v in st["state"])
+        self.tau = tuple(float(v) for v in st["tau"])
+        self.impulse_done = bool(st["impulse_done"])
