@@ -70,6 +70,19 @@ class Asmc:
         self.tau = (0.0, 0.0)
         self.diag = dict.fromkeys(DIAG_NAMES, 0.0)
 
+    def get_state(self):
+        """All internal state, as plain JSON-able values."""
+        return {"started": self.started, "xi1": list(self.xi1), "xi2": list(self.xi2),
+                "tau2": list(self.tau2), "filt": list(self.filt), "tau": list(self.tau),
+                "diag": dict(self.diag)}
+
+    def set_state(self, st) -> None:
+        self.started = bool(st["started"])
+        self.xi1, self.xi2, self.tau2 = (tuple(float(v) for v in st[k]) for k in ("xi1", "xi2", "tau2"))
+        self.filt = tuple(float(v) for v in st["filt"])
+        self.tau = tuple(float(v) for v in st["tau"])
+        self.diag = {k: float(v) for k, v in st["diag"].items()}
+
     # --- the pieces of the law --------------------------------------------------
     def _pose_derivatives(self, m: Measurement, h: float):
         """Position, velocity and acceleration of P (world frame) from the chosen sensors."""

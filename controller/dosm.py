@@ -59,6 +59,14 @@ class Dosm:
         self.tau = (0.0, 0.0)
         self.diag = dict.fromkeys(DIAG_NAMES, 0.0)
 
+    def get_state(self):
+        """All internal state (the law is static; the last output and diagnostics)."""
+        return {"tau": list(self.tau), "diag": dict(self.diag)}
+
+    def set_state(self, st) -> None:
+        self.tau = tuple(float(v) for v in st["tau"])
+        self.diag = {k: float(v) for k, v in st["diag"].items()}
+
     def step(self, t: float, h: float, m: Measurement, ref: Sample) -> Tuple[float, float]:
         """Torques (tau_R, tau_L) in N.m for the sample at t (s); the law has no state."""
         p = self.p

@@ -46,8 +46,10 @@ def run_closed_loop(controller: str = "asmc", trajectory: int = CIRCLE, stop_tim
     for k in range(n + 1):
         t = t0 + k * step
         y = pl.outputs()
-        m = Measurement(*[y[i] for i in _MEAS_IDX])
-        tau = law.step(t, step, m, ref_fn(t))
+        if k < n:
+            # no sample at the final point: the torque of the last period is shown, as the master does
+            m = Measurement(*[y[i] for i in _MEAS_IDX])
+            tau = law.step(t, step, m, ref_fn(t))
         rows[k] = y
         taus[k] = tau
         dg = law.diag

@@ -1,0 +1,404 @@
+"""A fixed-step co-simulation master over fmpy's FMU2Slave.
+
+Time is ``t0 + k h`` with an integer k (no drift).  Each step makes one setReal and
+one getReal per FMU over preallocated arrays, and every FMI status is checked.
+
+Orderings, and what each FMU sees at the communication point t_k:
+
+* ``gauss-seidel`` (default): the FMUs step one after the other in the system's order;
+  each reads the newest outputs of the others.  With [controller, plant], the
+  controller samples the plant outputs at t_k and its torque tau_k, held over
+  [t_k, t_k+1], drives the plant in the same step: a digital controller whose
+  computation time is negligible next to its period.  This matches the in-process
+  loop of cosim/inprocess.py exactly.
+* ``jacobi``: all FMUs read the outputs of t_k, then all step in parallel.  The plant
+  integrates [t_k, t_k+1] with the torque computed at t_k-1: a controller whose
+  output is ready one period after its sample (a full period of computation delay).
+  This is what libcosim and fmpy's SSP runner do.
+
+The recorded row at t_k holds what the last FMU in the order integrates over
+[t_k, t_k+1] (the other FMUs' outputs as it reads them) and the last FMU's own
+outputs at t_k.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Integer, fmi2Real,
+                       fmi2ValueReference)
+
+STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+ORDERS = ("gauss-seidel", "jacobi")
+
+
+class CosimError(RuntimeError):
+    """A failed FMI call: names the FMU instance, the call, the time and what it logged."""
+
+    def __init__(self, instance: str, call: str, time: Optional[float], status, log: Sequence[str],
+                 detail: str = ""):
+        self.instance, self.call, self.time, self.status, self.log = instance, call, time, status, list(log)
+        when = f" at t = {time:.6g} s" if time is not None else ""
+        st = STATUS[status] if isinstance(status, int) and 0 <= status < len(STATUS) else status
+        text = f"FMU '{instance}': {call}{when} returned {st}"
+        if detail:
+            text += f": {detail}"
+        if log:
+            text += "\n  the FMU logged:\n" + "\n".join(f"    {m}" for m in log[-10:])
+        super().__init__(text)
+
+
+@dataclass
+class FmuInstance:
+    """One FMU in a system: instance name, file and parameter values by variable name."""
+
+    name: str
+    path: Path
+    parameters: Dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    src: str
+    src_var: str
+    dst: str
+    dst_var: str
+
+
+def connect_by_name(instances: Sequence[FmuInstance],
+                    descriptions: Dict[str, object]) -> List[Connection]:
+    """Default connection table: every input takes the output of the same name of another FMU."""
+    outputs = {}
+    for inst in instances:
+        for v in descriptions[inst.name].modelVariables:
+            if v.causality == "output":
+                outputs.setdefault(v.name, []).append(inst.name)
+    conns = []
+    for inst in instances:
+        for v in descriptions[inst.name].modelVariables:
+            if v.causality != "input":
+                continue
+            srcs = [s for s in outputs.get(v.name, []) if s != inst.name]
+            if len(srcs) > 1:
+                raise ValueError(f"input {inst.name}.{v.name} matches outputs of several FMUs: {srcs}; "
+                                 "give the connections explicitly")
+            if srcs:
+                conns.append(Connection(srcs[0], v.name, inst.name, v.name))
+    return conns
+
+
+class _Logger:
+    """Collects every message an instance logs (kept short: the last 200)."""
+
+    def __init__(self):
+        self.messages: List[str] = []
+
+    def __call__(self, env, instance, status, category, message):
+        text = message.decode("utf-8", "replace") if message else ""
+        st = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        self.messages.append(f"[{st}] {text}")
+        del self.messages[:-200]
+
+
+def _callbacks(logger: _Logger):
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(logger)
+    libc = ctypes.CDLL(None)
+    libc.calloc.restype = ctypes.c_void_p
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(lambda n, s: libc.calloc(n, s))
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(lambda p: libc.free(ctypes.c_void_p(p)))
+    try:
+        # fmpy's C proxy formats printf-style messages before they reach Python
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(ctypes.byref(cb))
+    except Exception:  # noqa: BLE001 - without the proxy messages arrive unformatted
+        pass
+    return cb
+
+
+class _Unit:
+    """Runtime data of one instance: the slave, its raw functions and value references."""
+
+    def __init__(self, inst: FmuInstance, md, unzip_dir: str):
+        self.inst, self.md, self.name = inst, md, inst.name
+        self.logger = _Logger()
+        self.callbacks = _callbacks(self.logger)
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir,
+                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=inst.name)
+        self.vars = {v.name: v for v in md.modelVariables}
+        self.outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        self.inputs: List[str] = []
+        self.instantiated = False
+        self.initialized = False
+
+
+def _check_modelid(md, path: Path, unzip_dir: str) -> None:
+    """Refuse an FMU whose modelDescription does not match its binaries."""
+    if md.coSimulation is None:
+        raise ValueError(f"{path}: not a co-simulation FMU (no CoSimulation element)")
+    mid = md.coSimulation.modelIdentifier
+    import platform
+    plat = {"Linux": "linux64", "Windows": "win64", "Darwin": "darwin64"}.get(platform.system(), "")
+    ext = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}.get(plat, "")
+    lib = Path(unzip_dir) / "binaries" / plat / f"{mid}{ext}"
+    if not lib.is_file():
+        have = sorted(str(p.relative_to(unzip_dir)) for p in (Path(unzip_dir) / "binaries").rglob("*")
+                      if p.is_file()) if (Path(unzip_dir) / "binaries").is_dir() else []
+        raise ValueError(f"{path}: modelIdentifier '{mid}' needs binaries/{plat}/{mid}{ext}, "
+                         f"which the FMU does not contain (it has: {', '.join(have) or 'no binaries'})")
+
+
+class Master:
+    """Fixed-step master. Use as a context manager, or call close() in a finally."""
+
+    def __init__(self, instances: Sequence[FmuInstance], step: float, start: float = 0.0,
+                 connections: Optional[Sequence[Connection]] = None, order: str = "gauss-seidel",
+                 workdir: Optional[Path] = None):
+        if order not in ORDERS:
+            raise ValueError(f"order {order!r} is not one of {', '.join(ORDERS)}")
+        if not (step > 0.0 and math.isfinite(step)):
+            raise ValueError(f"step {step!r} must be a positive finite number of seconds")
+        self.step, self.start, self.order = float(step), float(start), order
+        self._tmp = Path(tempfile.mkdtemp(prefix="wmr_cosim_")) if workdir is None else Path(workdir)
+        self._own_tmp = workdir is None
+        self.units: Dict[str, _Unit] = {}
+        self.k = 0
+        try:
+            descriptions = {}
+            unzip = {}
+            for inst in instances:
+                path = Path(inst.path)
+                if not path.is_file():
+                    raise ValueError(f"FMU file {path} does not exist")
+                try:
+                    md = read_model_description(str(path), validate=False)
+                except Exception as exc:  # noqa: BLE001 - any parse error means "not an FMU"
+                    raise ValueError(f"{path} is not a valid FMU: {exc}") from None
+                d = extract(str(path), unzipdir=str(self._tmp / inst.name))
+                _check_modelid(md, path, d)
+                descriptions[inst.name], unzip[inst.name] = md, d
+            self.connections = list(connections) if connections is not None else \
+                connect_by_name(instances, descriptions)
+            for inst in instances:
+                self.units[inst.name] = _Unit(inst, descriptions[inst.name], unzip[inst.name])
+            self._validate_connections()
+        except Exception:
+            self.close()
+            raise
+
+    # --- set-up ---------------------------------------------------------------
+    def _validate_connections(self) -> None:
+        for c in self.connections:
+            for who, var, caus in ((c.src, c.src_var, "output"), (c.dst, c.dst_var, "input")):
+                if who not in self.units:
+                    raise ValueError(f"connection {c}: no FMU instance named {who!r}")
+                v = self.units[who].vars.get(var)
+                if v is None or v.causality != caus or v.type != "Real":
+                    raise ValueError(f"connection {c}: {who} has no Real {caus} named {var!r}")
+
+    def _fail(self, unit: _Unit, call: str, status, t=None, detail: str = ""):
+        raise CosimError(unit.name, call, t, status, unit.logger.messages, detail)
+
+    def _raw(self, unit: _Unit, fname: str):
+        fns = getattr(unit.slave, "_functions", None)
+        return fns[fname] if fns and fname in fns else getattr(unit.slave, fname)
+
+    def initialize(self) -> None:
+        """Instantiate, set parameters and initialize every FMU; wire the step arrays."""
+        for u in self.units.values():
+            try:
+                u.slave.instantiate(callbacks=u.callbacks, loggingOn=True)
+            except Exception as exc:  # noqa: BLE001
+                self._fail(u, "fmi2Instantiate", "error", detail=str(exc))
+            u.instantiated = True
+            c = u.slave.component
+            self._call(u, "fmi2SetupExperiment", c, 0, 0.0, self.start, 0, 0.0)
+            self._call(u, "fmi2EnterInitializationMode", c)
+            self._set_parameters(u)
+            self._call(u, "fmi2ExitInitializationMode", c)
+            u.initialized = True
+            self._check_log_errors(u, "fmi2ExitInitializationMode", self.start)
+        self._wire()
+
+    def _check_log_errors(self, u: _Unit, call: str, t) -> None:
+        # pythonfmu's wrapper cannot return fmi2Error from initialization, so an error the
+        # FMU logged there is treated as the error it is
+        errs = [m for m in u.logger.messages if m.startswith("[error]") or m.startswith("[fatal]")]
+        if errs:
+            self._fail(u, call, "error", t)
+
+    def _set_parameters(self, u: _Unit) -> None:
+        for name, value in u.inst.parameters.items():
+            v = u.vars.get(name)
+            if v is None or v.causality not in ("parameter", "input") and v.initial != "exact":
+                import difflib
+                params = [n for n, x in u.vars.items() if x.causality == "parameter"]
+                close = difflib.get_close_matches(name, params, n=3)
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                raise ValueError(f"FMU '{u.name}' has no parameter {name!r}{hint}")
+            vr = (fmi2ValueReference * 1)(v.valueReference)
+            if v.type == "Real":
+                self._call(u, "fmi2SetReal", u.slave.component, vr, 1, (fmi2Real * 1)(float(value)))
+            elif v.type in ("Integer", "Enumeration"):
+                if float(value) != int(value):
+                    raise ValueError(f"FMU '{u.name}': parameter {name} is an Integer, got {value!r}")
+                self._call(u, "fmi2SetInteger", u.slave.component, vr, 1, (fmi2Integer * 1)(int(value)))
+            else:
+                raise ValueError(f"FMU '{u.name}': parameter {name} of type {v.type} is not supported")
+
+    def _call(self, u: _Unit, fname: str, *args, t=None):
+        st = self._raw(u, fname)(*args)
+        if st > 1:
+            self._fail(u, fname, st, t)
+        return st
+
+    def _wire(self) -> None:
+        """One contiguous array of all outputs; per FMU, its input values and gather indices."""
+        names = list(self.units)
+        offs, n = {}, 0
+        for nm in names:
+            offs[nm] = n
+            n += len(self.units[nm].outputs)
+        self.signal_names = [f"{nm}.{o}" for nm in names for o in self.units[nm].outputs]
+        self.values = np.zeros(n)
+        base = self.values.ctypes.data
+        for nm in names:
+            u = self.units[nm]
+            u.n_out = len(u.outputs)
+            u.out_vr = (fmi2ValueReference * u.n_out)(*[u.vars[o].valueReference for o in u.outputs])
+            u.out_ptr = ctypes.cast(base + 8 * offs[nm], ctypes.POINTER(fmi2Real))
+            conns = [c for c in self.connections if c.dst == nm]
+            u.inputs = [c.dst_var for c in conns]
+            u.n_in = len(conns)
+            u.in_vr = (fmi2ValueReference * u.n_in)(*[u.vars[c.dst_var].valueReference for c in conns])
+            u.in_vals = (fmi2Real * u.n_in)()
+            u.in_np = np.frombuffer(u.in_vals, dtype=np.float64) if u.n_in else np.zeros(0)
+            u.gather = np.array([offs[c.src] + self.units[c.src].outputs.index(c.src_var) for c in conns],
+                                dtype=np.intp)
+            u.f_set = self._raw(u, "fmi2SetReal")
+            u.f_get = self._raw(u, "fmi2GetReal")
+            u.f_step = self._raw(u, "fmi2DoStep")
+            u.comp = u.slave.component
+        for u in self.units.values():
+            self._get_outputs(u, self.start)
+        self.k = 0
+
+    def _get_outputs(self, u: _Unit, t: float) -> None:
+        st = u.f_get(u.comp, u.out_vr, u.n_out, u.out_ptr)
+        if st > 1:
+            self._fail(u, "fmi2GetReal", st, t)
+
+    # --- stepping ---------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self.start + self.k * self.step
+
+    def do_step(self, row: Optional[np.ndarray] = None) -> None:
+        """Advance every FMU from t_k to t_k+1; copy the t_k row of all outputs into ``row``."""
+        t = self.start + self.k * self.step
+        h = self.step
+        vals = self.values
+        units = self._ordered
+        if self.order == "jacobi":
+            if row is not None:
+                row[:] = vals
+            for u in units:
+                if u.n_in:
+                    u.in_np[:] = vals[u.gather]
+                    st = u.f_set(u.comp, u.in_vr, u.n_in, u.in_vals)
+                    if st > 1:
+                        self._fail(u, "fmi2SetReal", st, t)
+            for u in units:
+                st = u.f_step(u.comp, t, h, 1)
+                if st > 1:
+                    self._fail(u, "fmi2DoStep", st, t)
+            for u in units:
+                self._get_outputs(u, t + h)
+        else:
+            last = units[-1]
+            for u in units:
+                if u.n_in:
+                    u.in_np[:] = vals[u.gather]
+                    st = u.f_set(u.comp, u.in_vr, u.n_in, u.in_vals)
+                    if st > 1:
+                        self._fail(u, "fmi2SetReal", st, t)
+                if u is last and row is not None:
+                    row[:] = vals
+                st = u.f_step(u.comp, t, h, 1)
+                if st > 1:
+                    self._fail(u, "fmi2DoStep", st, t)
+                self._get_outputs(u, t + h)
+        self.k += 1
+
+    @property
+    def _ordered(self) -> List[_Unit]:
+        return self.__dict__.setdefault("_order_cache", list(self.units.values()))
+
+    def run(self, stop: float, on_block: Optional[Callable[[np.ndarray, np.ndarray], None]] = None,
+            block: int = 500, should_stop: Optional[Callable[[], bool]] = None,
+            on_progress: Optional[Callable[[float], None]] = None) -> int:
+        """Step until ``stop`` (s); hand blocks of (times, rows) to on_block; return steps done.
+
+        The rows also include the final point t_N (outputs only, no step from it), so a
+        run of N steps gives N + 1 rows.  A failed step still hands over the rows so far.
+        """
+        n_total = int(round((stop - self.start) / self.step))
+        if n_total < 1 or abs(self.start + n_total * self.step - stop) > 1e-9 * max(1.0, abs(stop)):
+            raise ValueError(f"stop time {stop!r} s is not a whole number (>= 1) of steps "
+                             f"of {self.step!r} s after the start {self.start!r} s")
+        buf = np.empty((block, len(self.values)))
+        times = np.empty(block)
+        j = 0
+        try:
+            while self.k < n_total:
+                if should_stop is not None and should_stop():
+                    break
+                times[j] = self.time
+                self.do_step(buf[j])
+                j += 1
+                if j == block:
+                    if on_block:
+                        on_block(times, buf)
+                    if on_progress:
+                        on_progress(self.time)
+                    j = 0
+            if self.k == n_total:
+                times[j] = self.time
+                buf[j] = self.values
+                j += 1
+        finally:
+            if j and on_block:
+                on_block(times[:j], buf[:j])
+        return self.k
+
+    # --- teardown ---------------------------------------------------------------
+    def close(self) -> None:
+        """Terminate and free every instance; remove the extracted files. Safe to call twice."""
+        for u in list(self.units.values()):
+            try:
+                if u.initialized:
+                    self._raw(u, "fmi2Terminate")(u.slave.component)
+                if u.instantiated:
+                    self._raw(u, "fmi2FreeInstance")(u.slave.component)
+                    u.slave.freeLibrary()
+            except Exception:  # noqa: BLE001 - teardown goes on for the other FMUs
+                pass
+            u.initialized = u.instantiated = False
+        self.units = {}
+        if self._own_tmp:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
