@@ -1,0 +1,263 @@
+"""Run the paper's scenarios through the FMUs and report how the controllers did.
+
+Examples:
+  python cosim/run.py                                  # both paper scenarios x ASMC and DOSM, 1 ms
+  python cosim/run.py --scenario paper-circle --controller asmc --step 1e-4
+  python cosim/run.py --scenario my-case.toml --set plant.m_G=12 --set asmc.k3=600
+  python cosim/run.py --stop-time 5 --out runs/quick --order jacobi
+  python cosim/run.py --list                           # scenarios and parameters
+  rerun runs/latest/compare-paper-circle.rrd           # look at a comparison
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from cosim import scenarios as scn  # noqa: E402
+from cosim.master import ORDERS  # noqa: E402
+from cosim.metrics import METRIC_KEYS  # noqa: E402
+from cosim.runner import RunResult, install_signal_handlers, run_one, stop_signal  # noqa: E402
+
+CONTROLLER_NAMES = ("asmc", "dosm")
+TABLE_ROWS = (
+    ("max |e| at M, t >= 10 s (m)", "max_error_after_10s_m", "{:.4f}"),
+    ("max |e_x|, t >= 2 s (m)", "max_ex_after_2s_m", "{:.4f}"),
+    ("settle to 5 cm (s)", "settle_time_5cm_s", "{:.2f}"),
+    ("peak torque (N.m)", "peak_torque_Nm", "{:.1f}"),
+    ("peak torque, t >= 4 s (N.m)", "peak_torque_after_4s_Nm", "{:.2f}"),
+    ("torque ripple RMS, t >= 4 s (N.m)", "torque_ripple_rms_after_4s_Nm", "{:.3f}"),
+    ("torque total variation (N.m/s)", "torque_tv_per_s", "{:.0f}"),
+    ("steps", "steps", "{:d}"),
+    ("wall time (s)", "wall_s", "{:.2f}"),
+)
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one paragraph, exit status 2."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="python cosim/run.py", description=__doc__.split("\n\n")[0],
+        epilog="Examples:\n" + __doc__.split("Examples:\n", 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", action="append", metavar="NAME|FILE.toml",
+                    help=f"scenario to run (repeatable; default: {', '.join(scn.DEFAULT_SCENARIOS)})")
+    ap.add_argument("--controller", action="append", metavar="NAME",
+                    help="controller: asmc or dosm (repeatable; default: both)")
+    ap.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 1e-3)")
+    ap.add_argument("--stop-time", type=float, help="stop time in s (default: the scenario's)")
+    ap.add_argument("--out", type=Path, default=Path("runs/latest"), help="output folder (default runs/latest)")
+    ap.add_argument("--order", choices=ORDERS, default="gauss-seidel",
+                    help="master ordering (default gauss-seidel; see cosim/master.py)")
+    ap.add_argument("--set", action="append", default=[], metavar="TABLE.NAME=VALUE",
+                    help="override a parameter: plant.m_G=12, asmc.k3=600, controller.d=0.2 (repeatable)")
+    ap.add_argument("--fmu-dir", type=Path, help="use the FMUs in this folder instead of building build/fmus")
+    ap.add_argument("--jobs", type=int, default=0, help="parallel processes (default: one per core, at most one per run)")
+    ap.add_argument("--connect", metavar="URL",
+                    help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ap.add_argument("--list", action="store_true", help="list scenarios and parameters, then exit")
+    return ap
+
+
+def _parse_value(text: str):
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        raise UsageError(f"--set value {text!r} is not a number") from None
+
+
+def _apply_sets(scenarios: List[scn.Scenario], sets: Sequence[str]) -> None:
+    tables = ("plant", "controller", "asmc", "dosm")
+    for item in sets:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise UsageError(f"--set {item!r} must look like TABLE.NAME=VALUE with TABLE one of "
+                             f"{', '.join(tables)}, e.g. plant.m_G=12")
+        key, text = item.split("=", 1)
+        table, name = key.split(".", 1)
+        if table not in tables:
+            raise UsageError(f"--set {item!r}: table {table!r} is not one of {', '.join(tables)}")
+        value = _parse_value(text.strip())
+        try:
+            scn.check_params("--set", table, {name: value})
+        except scn.ScenarioError as exc:
+            raise UsageError(str(exc)) from None
+        for sc in scenarios:
+            if table == "plant":
+                sc.plant[name] = value
+            elif table == "controller":
+                sc.controller[name] = value
+            else:
+                sc.per_controller.setdefault(table, {})[name] = value
+
+
+def _check_times(step: float, stop: float, where: str) -> None:
+    if not (math.isfinite(step) and step > 0):
+        raise UsageError(f"--step {step!r} must be a positive number of seconds (e.g. 1e-3)")
+    if not (math.isfinite(stop) and stop > 0):
+        raise UsageError(f"stop time {stop!r} s of {where} must be after the start time 0 s")
+    if step > stop:
+        raise UsageError(f"--step {step!r} s is larger than the run ({where}: stop time {stop!r} s)")
+    n = round(stop / step)
+    if abs(n * step - stop) > 1e-9 * max(1.0, stop):
+        raise UsageError(f"stop time {stop!r} s of {where} is not a whole number of steps of {step!r} s")
+
+
+def _check_out(out: Path) -> None:
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise UsageError(f"output folder {out} cannot be written ({probe} is not a writable folder)")
+
+
+def _check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> None:
+    import zipfile
+    from cosim.runner import FMU_FILES
+    for key in ["plant", *controllers]:
+        path = fmu_dir / FMU_FILES[key]
+        if not path.is_file():
+            raise UsageError(f"FMU {path} is missing; build the FMUs with python fmu_src/build.py "
+                             f"--out {fmu_dir} or leave out --fmu-dir")
+        if not zipfile.is_zipfile(path):
+            raise UsageError(f"FMU {path} is not a zip archive, so not an FMU")
+        with zipfile.ZipFile(path) as zf:
+            if "modelDescription.xml" not in zf.namelist():
+                raise UsageError(f"FMU {path} has no modelDescription.xml, so it is not an FMU")
+
+
+def _list() -> int:
+    print("scenarios (cosim/scenarios/*.toml, or any .toml file):")
+    for name in scn.available():
+        sc = scn.load(name)
+        print(f"  {name:<20} {sc.stop_time:>5.0f} s  {sc.description}")
+    for table, title in (("plant", "plant"), ("asmc", "asmc (and controller.)"), ("dosm", "dosm (and controller.)")):
+        print(f"\n[{title}] parameters:")
+        for name, meta in scn.param_meta(table).items():
+            print(f"  {name:<16} {meta.get('unit', ''):<7} {meta['doc']}")
+    return 0
+
+
+def _worker_init() -> None:
+    install_signal_handlers()
+
+
+def _run_job(args) -> RunResult:
+    return run_one(**args)
+
+
+def _table(results: List[RunResult]) -> str:
+    cols = [(r.scenario, r.controller) for r in results]
+    head = ["metric"] + [f"{s}/{c}" for s, c in cols]
+    rows = [head]
+    for label, key, fmt in TABLE_ROWS:
+        row = [label]
+        for r in results:
+            v = getattr(r, key) if key in ("steps", "wall_s") else r.metrics.get(key)
+            row.append("-" if v is None else (fmt.format(v) if r.status != "failed" or key == "steps" else "-"))
+        rows.append(row)
+    rows.append(["status"] + [r.status for r in results])
+    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
+    lines = ["  ".join(c.ljust(widths[0]) if i == 0 else c.rjust(widths[i]) for i, c in enumerate(row))
+             for row in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.list:
+        return _list()
+    try:
+        names = args.scenario or list(scn.DEFAULT_SCENARIOS)
+        try:
+            scenarios = [scn.load(n) for n in names]
+        except scn.ScenarioError as exc:
+            raise UsageError(str(exc)) from None
+        controllers = args.controller or list(CONTROLLER_NAMES)
+        for c in controllers:
+            if c not in CONTROLLER_NAMES:
+                raise UsageError(f"unknown controller {c!r}{scn._suggest(c, CONTROLLER_NAMES)}; "
+                                 f"use one of {', '.join(CONTROLLER_NAMES)}")
+        _apply_sets(scenarios, args.set)
+        for sc in scenarios:
+            step = args.step
+            stop = args.stop_time if args.stop_time is not None else sc.stop_time
+            _check_times(step, stop, f"scenario {sc.name}")
+        _check_out(args.out)
+        if args.fmu_dir is not None:
+            _check_fmu_dir(args.fmu_dir, controllers)
+        if args.jobs < 0:
+            raise UsageError(f"--jobs {args.jobs} must be 0 (automatic) or a positive number")
+    except UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+    fmu_dir = args.fmu_dir
+    if fmu_dir is None:
+        from fmu_src.build import DEFAULT_OUT, ensure_fmus
+        ensure_fmus(DEFAULT_OUT)
+        fmu_dir = DEFAULT_OUT
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    install_signal_handlers()
+    progress = not args.no_progress and sys.stderr.isatty()
+    jobs = []
+    for sc in scenarios:
+        stop = args.stop_time if args.stop_time is not None else sc.stop_time
+        both = all(c in controllers for c in CONTROLLER_NAMES)
+        for c in controllers:
+            jobs.append(dict(scenario=sc, controller=c, step=args.step, stop_time=stop, fmu_dir=fmu_dir,
+                             out_dir=out, order=args.order, keep_arrays=both, progress=progress))
+    n_workers = args.jobs or min(len(jobs), os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    if n_workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(max_workers=n_workers, initializer=_worker_init) as pool:
+            results = list(pool.map(_run_job, jobs))
+    else:
+        results = [_run_job(j) for j in jobs]
+    total = time.perf_counter() - t0
+
+    (out / "metrics.json").write_text(json.dumps([r.as_json() for r in results], indent=2) + "\n")
+    from cosim.recording import write_comparison
+    from cosim.runner import reference_path
+    for sc in scenarios:
+        pair = {r.controller: r for r in results if r.scenario == sc.name and r.arrays is not None}
+        if len(pair) == len(CONTROLLER_NAMES):
+            traj = int(sc.controller_params("asmc").get("trajectory", 1))
+            stop = args.stop_time if args.stop_time is not None else sc.stop_time
+            write_comparison(out / f"compare-{sc.name}.rrd", recording_id=f"compare-{sc.name}",
+                             runs={c: pair[c].arrays for c in CONTROLLER_NAMES},
+                             reference_xy=reference_path(traj, 0.0, stop))
+    print(_table(results))
+    for r in results:
+        if r.status != "ok":
+            print(f"\n{r.scenario}/{r.controller} {r.status}: {r.error}", file=sys.stderr)
+    print(f"\n{len(results)} runs in {total:.1f} s wall time ({n_workers} process"
+          f"{'es' if n_workers > 1 else ''}); recordings and metrics.json in {out}/")
+    sig = stop_signal()
+    if sig is not None or any(r.status == "interrupted" for r in results):
+        print("interrupted: the recordings hold everything up to the stop", file=sys.stderr)
+        return 143 if sig == 15 else 130
+    return 1 if any(r.status == "failed" for r in results) else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,149 @@
+"""One co-simulation run: the FMUs of a scenario through the master, recorded and measured."""
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from controller.reference import BUILTIN, FROM_INPUTS
+from cosim.master import CosimError, FmuInstance, Master
+from cosim.metrics import compute_metrics
+from cosim.scenarios import Scenario
+
+FMU_FILES = {"plant": "WmrPlant.fmu", "asmc": "AsmcController.fmu", "dosm": "DosmController.fmu"}
+_stop_requested = {"signal": None}
+
+
+def request_stop(signum, frame) -> None:
+    """Signal handler: finish the current step, then stop cleanly."""
+    _stop_requested["signal"] = signum
+
+
+def install_signal_handlers() -> None:
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+
+
+def stop_signal() -> Optional[int]:
+    return _stop_requested["signal"]
+
+
+@dataclass
+class RunResult:
+    scenario: str
+    controller: str
+    step_s: float
+    stop_time_s: float
+    status: str = "ok"            # ok | failed | interrupted
+    error: str = ""
+    steps: int = 0
+    wall_s: float = 0.0
+    simulated_s: float = 0.0
+    metrics: Dict[str, Optional[float]] = field(default_factory=dict)
+    recording: str = ""
+    arrays: Optional[Dict[str, np.ndarray]] = None
+
+    def as_json(self) -> Dict:
+        d = {"scenario": self.scenario, "controller": self.controller, "step_s": self.step_s,
+             "stop_time_s": self.stop_time_s, "steps": self.steps, "wall_s": round(self.wall_s, 3),
+             "simulated_s": self.simulated_s, "status": self.status, "error": self.error,
+             "recording": self.recording}
+        d.update(self.metrics)
+        return d
+
+
+def reference_path(trajectory: int, t0: float, t1: float, n: int = 2000) -> Optional[np.ndarray]:
+    """The reference curve sampled for drawing, (n, 2) in m; None when it comes from inputs."""
+    if trajectory == FROM_INPUTS:
+        return None
+    fn = BUILTIN[trajectory]
+    return np.array([fn(t)[:2] for t in np.linspace(t0, t1, n)])
+
+
+def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: float,
+            fmu_dir: Path, out_dir: Optional[Path], order: str = "gauss-seidel",
+            keep_arrays: bool = False, progress: bool = False, block: int = 500) -> RunResult:
+    """Co-simulate scenario x controller; write <out>/<scenario>-<controller>.rrd if out_dir."""
+    res = RunResult(scenario.name, controller, step, stop_time)
+    ctrl_params = scenario.controller_params(controller)
+    trajectory = int(ctrl_params.get("trajectory", 1))
+    instances = [FmuInstance("controller", Path(fmu_dir) / FMU_FILES[controller], ctrl_params),
+                 FmuInstance("plant", Path(fmu_dir) / FMU_FILES["plant"], dict(scenario.plant))]
+    cols: Dict[str, List[np.ndarray]] = {}
+    recorder = None
+    bar = None
+    t_wall = time.perf_counter()
+    try:
+        with Master(instances, step, order=order) as master:
+            master.initialize()
+            names = [s.split(".", 1)[1] for s in master.signal_names]
+            wanted = names if keep_arrays else ["e_x", "e_y", "tau_R", "tau_L"]
+            idx = {n: names.index(n) for n in wanted}
+            if out_dir is not None:
+                from cosim.recording import RunRecorder
+                path = Path(out_dir) / f"{scenario.name}-{controller}.rrd"
+                recorder = RunRecorder(path, recording_id=f"{scenario.name}-{controller}",
+                                       signal_names=names,
+                                       reference_xy=reference_path(trajectory, 0.0, stop_time),
+                                       title=f"{scenario.name} / {controller}")
+                res.recording = str(path)
+            cols = {n: [] for n in wanted}
+            cols["time"] = []
+
+            def on_block(times, rows):
+                cols["time"].append(times.copy())
+                for n, i in idx.items():
+                    cols[n].append(rows[:, i].copy())
+                if recorder is not None:
+                    recorder.log_block(times, rows)
+
+            if progress:
+                from tqdm import tqdm
+                bar = tqdm(total=round(stop_time, 6), unit="s", desc=f"{scenario.name}/{controller}",
+                           leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} s "
+                           "sim [{elapsed}<{remaining}, {postfix}]", file=sys.stderr)
+
+            def on_progress(t):
+                if bar is not None:
+                    el = time.perf_counter() - t_wall
+                    bar.n = round(t, 6)
+                    bar.set_postfix_str(f"{t / el:.1f}x real time" if el > 0 else "")
+
+            res.steps = master.run(stop_time, on_block=on_block, block=block,
+                                   should_stop=lambda: stop_signal() is not None,
+                                   on_progress=on_progress)
+            res.simulated_s = master.time
+            if stop_signal() is not None:
+                res.status = "interrupted"
+                res.error = f"interrupted by signal {stop_signal()} at t = {master.time:.6g} s"
+    except CosimError as exc:
+        res.status, res.error = "failed", str(exc)
+    except (ValueError, OSError) as exc:
+        res.status, res.error = "failed", str(exc)
+    finally:
+        if bar is not None:
+            bar.close()
+        if recorder is not None:
+            recorder.close()
+        res.wall_s = time.perf_counter() - t_wall
+    if cols.get("time"):
+        arrays = {n: np.concatenate(v) for n, v in cols.items() if v}
+        if res.simulated_s == 0.0:
+            res.simulated_s = float(arrays["time"][-1])
+        finite = all(np.all(np.isfinite(arrays[n])) for n in ("e_x", "e_y", "tau_R", "tau_L"))
+        if finite:
+            res.metrics = compute_metrics(arrays["time"], arrays["e_x"], arrays["e_y"],
+                                          arrays["tau_R"], arrays["tau_L"], step)
+        if keep_arrays:
+            res.arrays = arrays
+    for k in ("max_error_after_10s_m", "max_ex_after_2s_m", "settle_time_5cm_s", "peak_torque_Nm",
+              "peak_torque_after_4s_Nm", "torque_ripple_rms_after_4s_Nm", "torque_tv_per_s"):
+        v = res.metrics.get(k)
+        res.metrics[k] = None if v is None or not math.isfinite(v) else float(v)
+    return res

@@ -1,0 +1,129 @@
+"""Scenarios as data: TOML files that set the run's times and any FMU parameter.
+
+A scenario file has optional top-level ``description``, ``stop_time`` (s), ``step`` (s),
+and tables ``[plant]`` (WmrPlant parameters), ``[controller]`` (parameters of whichever
+controller runs) and ``[asmc]`` / ``[dosm]`` (parameters of that controller only).
+Every name is checked against the models' parameter dataclasses.
+"""
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional
+
+from controller.asmc import AsmcParams
+from controller.dosm import DosmParams
+from controller.reference import TRAJECTORY_NAMES
+from plant.params import check_value
+from plant.wmr import PlantParams
+
+SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+DEFAULT_SCENARIOS = ("paper-circle", "paper-trifolium")
+CONTROLLERS = {"asmc": AsmcParams, "dosm": DosmParams}
+TRAJECTORY_META = {"doc": "reference curve", "choices": TRAJECTORY_NAMES, "integer": True}
+_TOP_KEYS = {"description", "stop_time", "step", "plant", "controller", "asmc", "dosm"}
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot run: the message names the file, the key and what is allowed."""
+
+
+@dataclass
+class Scenario:
+    name: str
+    path: Path
+    description: str = ""
+    stop_time: float = 40.0
+    step: Optional[float] = None
+    plant: Dict[str, float] = field(default_factory=dict)
+    controller: Dict[str, float] = field(default_factory=dict)
+    per_controller: Dict[str, Dict[str, float]] = field(default_factory=dict)
+
+    def controller_params(self, kind: str) -> Dict[str, float]:
+        out = dict(self.controller)
+        out.update(self.per_controller.get(kind, {}))
+        return out
+
+
+def available() -> List[str]:
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def _suggest(name: str, options) -> str:
+    close = difflib.get_close_matches(name, sorted(options), n=3)
+    return f" (did you mean {', '.join(close)}?)" if close else ""
+
+
+def param_meta(table: str) -> Dict[str, dict]:
+    """name -> metadata of the parameters a scenario table (plant, asmc, dosm) may set."""
+    if table == "plant":
+        return {n: m for n, _, m in PlantParams.describe()}
+    meta = {n: m for n, _, m in CONTROLLERS[table].describe()}
+    meta["trajectory"] = TRAJECTORY_META
+    return meta
+
+
+def check_params(where: str, table: str, values: Dict) -> Dict:
+    """Check names and values of a parameter table; raise ScenarioError with hints."""
+    if table == "controller":
+        metas = {**param_meta("asmc"), **param_meta("dosm")}
+    else:
+        metas = param_meta(table)
+    for name, value in values.items():
+        if name not in metas:
+            raise ScenarioError(f"{where}: [{table}] has no parameter {name!r}{_suggest(name, metas)}")
+        msg = check_value(name, value, metas[name])
+        if msg:
+            raise ScenarioError(f"{where}: [{table}] {msg}")
+    return dict(values)
+
+
+def load(name_or_path: str) -> Scenario:
+    """Load a built-in scenario by name, or a scenario file by path."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        path = p
+        if not path.is_file():
+            raise ScenarioError(f"scenario file {path} does not exist")
+    else:
+        path = SCENARIO_DIR / f"{name_or_path}.toml"
+        if not path.is_file():
+            raise ScenarioError(f"unknown scenario {name_or_path!r}{_suggest(name_or_path, available())}; "
+                                f"built-in scenarios: {', '.join(available())}; or give a .toml file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot be read: {exc}") from None
+    where = str(path)
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise ScenarioError(f"{where}: unknown key {key!r}{_suggest(key, _TOP_KEYS)}; "
+                                f"allowed: {', '.join(sorted(_TOP_KEYS))}")
+    sc = Scenario(name=path.stem, path=path, description=str(data.get("description", "")))
+    if "stop_time" in data:
+        sc.stop_time = _positive(where, "stop_time", data["stop_time"])
+    if "step" in data:
+        sc.step = _positive(where, "step", data["step"])
+    for table in ("plant", "controller", "asmc", "dosm"):
+        values = data.get(table, {})
+        if not isinstance(values, dict):
+            raise ScenarioError(f"{where}: {table} must be a table of parameters")
+        checked = check_params(where, table, values)
+        if table == "plant":
+            sc.plant = checked
+        elif table == "controller":
+            sc.controller = checked
+        else:
+            sc.per_controller[table] = checked
+    return sc
+
+
+def _positive(where: str, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ScenarioError(f"{where}: {key} = {value!r} must be a positive number of seconds")
+    return float(value)
