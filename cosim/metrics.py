@@ -9,6 +9,7 @@ import numpy as np
 METRIC_KEYS = (
     "max_error_after_10s_m", "max_ex_after_2s_m", "settle_time_5cm_s", "peak_torque_Nm",
     "peak_torque_after_4s_Nm", "torque_ripple_rms_after_4s_Nm", "torque_tv_per_s",
+    "peak_torque_2_to_4s_Nm",
 )
 
 
@@ -67,4 +68,6 @@ def compute_metrics(t: np.ndarray, e_x: np.ndarray, e_y: np.ndarray, tau_R: np.n
         "peak_torque_after_4s_Nm": _max_after(t, abs_tau, 4.0),
         "torque_ripple_rms_after_4s_Nm": ripple,
         "torque_tv_per_s": tv,
+        # the window in which the slips (28) start: the paper's "torque when disturbances act"
+        "peak_torque_2_to_4s_Nm": _max_after(t[t < 4.0], abs_tau[t < 4.0], 2.0),
     }

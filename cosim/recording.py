@@ -5,7 +5,6 @@ The master hands over blocks of rows (times in s, values in SI units); each bloc
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, Optional, Sequence, Tuple
@@ -88,24 +87,25 @@ def _trail_range() -> rrb.VisibleTimeRanges:
 
 
 def _plane_view(roots: Sequence[str], name: str) -> rrb.Spatial2DView:
-    # The origin must be an ancestor of <root>/world/robot, otherwise the view ignores its
-    # Transform3D and the chassis stays at the origin. The trail alone gets an
+    # The origin must be an ancestor of <root>/world (whose transform flips y) and of
+    # <root>/world/robot, or the view ignores their transforms. The trail alone gets an
     # all-history time range; everything else stays latest-at (one robot, one target).
-    origin = roots[0] + "/world" if len(roots) == 1 else "/"
+    origin = (roots[0] if len(roots) == 1 else "") or "/"
     return rrb.Spatial2DView(
-        origin=origin or "/", name=name,
+        origin=origin, name=name,
         contents=[f"{r}/world/**" for r in roots] + (["/world/**"] if len(roots) > 1 else []),
         overrides={f"{r}/world/trail": _trail_range() for r in roots})
 
 
 def _layout(plane: rrb.View, series: Sequence[rrb.View], title: str) -> rrb.Blueprint:
-    right = rrb.Vertical(*series, name="signals") if series else rrb.TextDocumentView(name="no signals")
-    return rrb.Blueprint(rrb.Horizontal(plane, right, column_shares=[1, 1], name=title or None),
-                         collapse_panels=False)
+    """Plane on the left, the time-series views stacked on the right."""
+    if not series:
+        return rrb.Blueprint(plane)
+    return rrb.Blueprint(rrb.Horizontal(plane, rrb.Vertical(*series, name="signals"),
+                                        column_shares=[1, 1], name=title or None))
 
 
-def run_blueprint(root: str, groups: Sequence[_Group], title: str = "") -> rrb.Blueprint:
-    """Default layout of one run: plane on the left, one time-series view per group on the right."""
+def _run_blueprint(root: str, groups: Sequence[_Group], title: str = "") -> rrb.Blueprint:
     series = [rrb.TimeSeriesView(origin=g.path, name=g.path.rsplit("/", 1)[1]) for g in groups]
     return _layout(_plane_view([root], title or "plane"), series, title)
 
@@ -132,7 +132,7 @@ class RunRecorder:
         self._owns_rec = rec is None
         self._closed = False
         self.rows = 0
-        bp = run_blueprint(self._root, self._groups, title) if blueprint else None
+        bp = _run_blueprint(self._root, self._groups, title) if blueprint else None
         if rec is None:
             if path is None:
                 raise ValueError("give a path or a recording stream")
@@ -141,13 +141,11 @@ class RunRecorder:
         elif bp is not None:
             rec.send_blueprint(bp, make_active=False, make_default=True)
         self.rec = rec
-        self._log_static(reference_xy, {**PAPER_ROBOT, **(robot or {})}, title)
+        self._log_static(reference_xy, {**PAPER_ROBOT, **(robot or {})})
 
-    def _log_static(self, reference_xy, robot: dict, title: str) -> None:
+    def _log_static(self, reference_xy, robot: dict) -> None:
         rec, w = self.rec, self._root + "/world"
-        if title:
-            rec.log(self._root + "/description" if self._root else "description",
-                    rr.TextDocument(title), static=True)
+        _log_world_frame(rec, w)
         if reference_xy is not None:
             _log_reference(rec, w, reference_xy)
         b, r, a = float(robot["b"]), float(robot["r"]), float(robot["a"])
@@ -217,6 +215,12 @@ class RunRecorder:
         self.close()
 
 
+def _log_world_frame(rec: rr.RecordingStream, world: str) -> None:
+    # Spatial2DView draws y downwards (image convention); mirror y so the plane reads with
+    # y up and a positive theta turns the robot anticlockwise on screen.
+    rec.log(world, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+
+
 def _log_reference(rec: rr.RecordingStream, world: str, reference_xy) -> None:
     xy = np.asarray(reference_xy, dtype=np.float64).reshape(-1, 2)
     rec.log(f"{world}/reference", rr.LineStrips2D([xy], radii=rr.Radius.ui_points(0.75),
@@ -235,6 +239,7 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
              for name, run in runs.items()}
     rec.save(Path(path), default_blueprint=_comparison_blueprint(plans))
     try:
+        _log_world_frame(rec, "/world")
         if reference_xy is not None:
             _log_reference(rec, "/world", reference_xy)
         for i, (name, run) in enumerate(runs.items()):
@@ -278,7 +283,6 @@ def read_series(path, entity: str) -> Tuple[np.ndarray, np.ndarray]:
     entity = "/" + entity.strip("/")
     chunks = (RrdReader(str(path)).stream()
               .filter(content=entity, is_static=False, components="Scalars:scalars").to_chunks())
-    chunks = [c for c in chunks if c.entity_path == entity]   # the filter also matches nothing deeper
     if not chunks:
         raise KeyError(f"no scalars at {entity} in {path}")
     ns, rows = [], []

@@ -13,7 +13,7 @@ import numpy as np
 
 from controller.reference import BUILTIN, FROM_INPUTS
 from cosim.master import CosimError, FmuInstance, Master
-from cosim.metrics import compute_metrics
+from cosim.metrics import METRIC_KEYS, compute_metrics
 from cosim.scenarios import Scenario
 
 FMU_FILES = {"plant": "WmrPlant.fmu", "asmc": "AsmcController.fmu", "dosm": "DosmController.fmu"}
@@ -142,8 +142,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                                           arrays["tau_R"], arrays["tau_L"], step)
         if keep_arrays:
             res.arrays = arrays
-    for k in ("max_error_after_10s_m", "max_ex_after_2s_m", "settle_time_5cm_s", "peak_torque_Nm",
-              "peak_torque_after_4s_Nm", "torque_ripple_rms_after_4s_Nm", "torque_tv_per_s"):
+    for k in METRIC_KEYS:
         v = res.metrics.get(k)
         res.metrics[k] = None if v is None or not math.isfinite(v) else float(v)
     return res

@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -168,6 +169,8 @@ def test_robot_transform_moves_the_drawing(tmp_path):
     (plane,) = [w for w in views(path).values() if w["class"] == ["2D"]]
     origin = plane["origin"][0].rstrip("/") + "/"
     assert "/world/robot/".startswith(origin) and origin != "/world/robot/"
+    # Spatial2DView draws y down; the world entity mirrors y back to y-up.
+    assert static_value(path, "/world", "Transform3D:scale") == [[1.0, -1.0, 1.0]]
     wheels = np.array(static_value(path, "/world/robot/wheels", "Boxes2D:centers"))
     np.testing.assert_allclose(np.abs(wheels[:, 1]), 0.3, atol=1e-7)   # at y = +-b, robot frame
 
@@ -180,7 +183,7 @@ def test_blueprint_layout(tmp_path):
     series = sorted(x["origin"][0] for x in w.values() if x["class"] == ["TimeSeries"])
     assert series == sorted(f"/asmc/signals/{g}" for g in GROUPS)
     (plane,) = [x for x in w.values() if x["class"] == ["2D"]]
-    assert plane["origin"] == ["/asmc/world"]
+    assert plane["origin"] == ["/asmc"]
     # Plane left, the stacked series right.
     root = next(r for r in rows.values() if r.get("ContainerBlueprint:container_kind") == [2])
     assert root["ContainerBlueprint:contents"][0].startswith("view/")
@@ -278,3 +281,44 @@ def test_comparison_file(tmp_path):
     (torque,) = [x for x in w if x["class"] == ["TimeSeries"] and "/asmc/signals/torque" in x["query"]]
     assert "/dosm/signals/torque" in torque["query"]
     verify(path)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("WMR_VIEWER_TEST") != "1",
+                    reason="needs a graphics adapter (e.g. Mesa lavapipe); set WMR_VIEWER_TEST=1")
+def test_viewer_moves_the_robot(tmp_path, monkeypatch):
+    """A headless viewer resolves world/robot to the logged pose at the time cursor."""
+    import socket
+
+    from rerun.experimental import ViewerClient
+
+    path = tmp_path / "viewer.rrd"
+    t, v = write(path, ASMC_NAMES)
+    col = {k: i for i, k in enumerate(ASMC_NAMES)}
+    monkeypatch.setenv("CI", "1")
+    monkeypatch.setenv("PATH", f"{RERUN.parent}{os.pathsep}{os.environ['PATH']}")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    viewer = ViewerClient.spawn(headless=True, port=port, hide_welcome_screen=True)
+    try:
+        viewer.open(str(path))
+        k = 1234
+        viewer.set_time("sim_time", duration=np.timedelta64(int(round(t[k] * 1e9)), "ns"),
+                        play_state="paused")
+        edges = {}
+        for _ in range(40):
+            graph = viewer.get_transform_graph(include_transforms=True)
+            edges = {e["child"]: e for e in graph["edges"] if e["source"].get("kind") == "transform"}
+            if "tf#/world/robot" in edges:
+                break
+            time.sleep(0.25)
+        m = np.array(edges["tf#/world/robot"]["source"]["parent_from_child"])
+        th = v[k, col["theta"]]
+        np.testing.assert_allclose(m[:2, 3], v[k, [col["x"], col["y"]]], atol=1e-6)
+        np.testing.assert_allclose(m[:2, :2], [[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]],
+                                   atol=1e-6)
+        world = np.array(edges["tf#/world"]["source"]["parent_from_child"])
+        np.testing.assert_allclose(np.diag(world)[:3], [1, -1, 1])
+    finally:
+        viewer.quit()
