@@ -128,7 +128,7 @@ class RunRecorder:
         idx = {n: i for i, n in enumerate(self.signal_names)}
         self._pose = [idx[n] for n in ("x", "y", "theta")] if {"x", "y", "theta"} <= idx.keys() else None
         self._xy = [idx["x"], idx["y"]] if {"x", "y"} <= idx.keys() else None
-        self._ref = [idx["x_ref"], idx["y_ref"]] if {"x_ref", "y_ref"} <= idx.keys() else None
+        self._ref = [idx["x_Z"], idx["y_Z"]] if {"x_Z", "y_Z"} <= idx.keys() else None
         self._owns_rec = rec is None
         self._closed = False
         self.rows = 0

@@ -16,8 +16,8 @@ from controller import asmc, dosm
 from cosim.recording import GROUPS, RunRecorder, read_series, write_comparison
 from plant.wmr import OUTPUT_NAMES
 
-ASMC_NAMES = list(dict.fromkeys([*OUTPUT_NAMES, "tau_R", "tau_L", *asmc.DIAG_NAMES, "x_ref", "y_ref"]))
-DOSM_NAMES = list(dict.fromkeys([*OUTPUT_NAMES, "tau_R", "tau_L", *dosm.DIAG_NAMES, "x_ref", "y_ref"]))
+ASMC_NAMES = list(dict.fromkeys([*OUTPUT_NAMES, "tau_R", "tau_L", *asmc.DIAG_NAMES, "x_Z", "y_Z"]))
+DOSM_NAMES = list(dict.fromkeys([*OUTPUT_NAMES, "tau_R", "tau_L", *dosm.DIAG_NAMES, "x_Z", "y_Z"]))
 RERUN = Path(sys.executable).with_name("rerun")
 
 
@@ -40,9 +40,9 @@ def synthetic_run(names, n=1500, h=1e-3, seed=0):
     lag = 0.3 * np.exp(-t)
     v[:, col["x"]], v[:, col["y"]] = 2 * np.cos(th_ref - lag), 2 * np.sin(th_ref - lag)
     v[:, col["theta"]] = th_ref - lag + np.pi / 2
-    v[:, col["x_ref"]], v[:, col["y_ref"]] = 2 * np.cos(th_ref), 2 * np.sin(th_ref)
-    v[:, col["e_x"]] = v[:, col["x_ref"]] - v[:, col["x"]]
-    v[:, col["e_y"]] = v[:, col["y_ref"]] - v[:, col["y"]]
+    v[:, col["x_Z"]], v[:, col["y_Z"]] = 2 * np.cos(th_ref), 2 * np.sin(th_ref)
+    v[:, col["e_x"]] = v[:, col["x_Z"]] - v[:, col["x"]]
+    v[:, col["e_y"]] = v[:, col["y_Z"]] - v[:, col["y"]]
     v[:, col["tau_R"]] = 1.234567890123 * np.sin(7 * t) + 1e-13 * np.arange(n)  # needs float64
     return t, v
 

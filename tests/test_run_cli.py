@@ -1,0 +1,107 @@
+"""End to end: cosim/run.py in a subprocess, its recordings read back, its bad-input errors."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.inprocess import run_closed_loop
+from cosim.metrics import METRIC_KEYS
+from cosim.recording import read_series
+
+ROOT = Path(__file__).resolve().parent.parent
+RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
+RERUN = Path(sys.executable).with_name("rerun")
+
+
+def run_cli(*args, cwd=ROOT):
+    return subprocess.run(RUN + list(args), capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "short"
+    proc = run_cli("--stop-time", "2", "--out", str(out), "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    return out, proc
+
+
+@pytest.mark.slow
+def test_outputs_and_metrics_keys(short_run):
+    out, proc = short_run
+    rows = json.loads((out / "metrics.json").read_text())
+    assert {(r["scenario"], r["controller"]) for r in rows} == {
+        (s, c) for s in ("paper-circle", "paper-trifolium") for c in ("asmc", "dosm")}
+    required = {"scenario", "controller", "step_s", "stop_time_s", "steps", "wall_s", *METRIC_KEYS}
+    for r in rows:
+        assert required <= r.keys()
+        assert r["steps"] == 2000 and r["status"] == "ok"
+    for name in ("paper-circle-asmc", "paper-circle-dosm", "paper-trifolium-asmc",
+                 "paper-trifolium-dosm", "compare-paper-circle", "compare-paper-trifolium"):
+        assert (out / f"{name}.rrd").is_file()
+    assert "paper-circle/asmc" in proc.stdout and "wall time" in proc.stdout
+
+
+@pytest.mark.slow
+def test_recorded_torques_equal_the_loop(short_run):
+    out, _ = short_run
+    t, tau = read_series(out / "paper-circle-asmc.rrd", "/signals/torque")
+    ref = run_closed_loop("asmc", 1, 2.0, 1e-3, plant=dict(x0=5.0, y0=-3.2, theta0=math.pi / 2))
+    assert len(t) == 2001  # one sample per logged step, t = 0 .. 2 s
+    np.testing.assert_allclose(t, ref["time"], atol=1e-9)  # ns time line
+    # Gauss-Seidel over the FMUs is the in-process loop: equal to float precision
+    np.testing.assert_allclose(tau[:, 0], ref["tau_R"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tau[:, 1], ref["tau_L"], rtol=0, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_recordings_verify(short_run):
+    out, _ = short_run
+    env = dict(os.environ, CI="1")
+    files = sorted(str(p) for p in out.glob("*.rrd"))
+    proc = subprocess.run([str(RERUN), "rrd", "verify", *files], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.slow
+def test_reproduction_doc(short_run, tmp_path):
+    out, _ = short_run
+    doc = tmp_path / "repro.md"
+    proc = subprocess.run([sys.executable, str(ROOT / "cosim" / "reproduction.py"),
+                           str(out / "metrics.json"), "--out", str(doc)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    text = doc.read_text()
+    assert "max x error, circle" in text and "| asmc |" in text
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--step", "-1"], "--step"),
+    (["--step", "nan"], "--step"),
+    (["--stop-time", "0"], "after the start"),
+    (["--step", "1", "--stop-time", "0.5"], "larger than the run"),
+    (["--scenario", "paper-circel"], "paper-circle"),
+    (["--controller", "asmcc"], "asmc"),
+    (["--set", "plant.m_g=3"], "m_G"),
+    (["--set", "asmc.k3=-1"], "k3"),
+    (["--fmu-dir", "/nonexistent-fmus"], "missing"),
+])
+def test_bad_input_exits_2_without_output(tmp_path, args, needle):
+    out = tmp_path / "out"
+    proc = run_cli(*args, "--out", str(out))
+    assert proc.returncode == 2, proc.stderr
+    assert needle in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()
+
+
+def test_scenario_syntax_error_names_file_and_line(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("stop_time = 5\n[plant\nx0 = 1\n")
+    proc = run_cli("--scenario", str(bad), "--out", str(tmp_path / "o"))
+    assert proc.returncode == 2
+    assert "bad.toml" in proc.stderr and "line 2" in proc.stderr and "Traceback" not in proc.stderr
