@@ -36,6 +36,7 @@ TABLE_ROWS = (
     ("max |e_x|, t >= 2 s (m)", "max_ex_after_2s_m", "{:.4f}"),
     ("settle to 5 cm (s)", "settle_time_5cm_s", "{:.2f}"),
     ("peak torque (N.m)", "peak_torque_Nm", "{:.1f}"),
+    ("peak torque, 2-4 s (slip onset) (N.m)", "peak_torque_2_to_4s_Nm", "{:.1f}"),
     ("peak torque, t >= 4 s (N.m)", "peak_torque_after_4s_Nm", "{:.2f}"),
     ("torque ripple RMS, t >= 4 s (N.m)", "torque_ripple_rms_after_4s_Nm", "{:.3f}"),
     ("torque total variation (N.m/s)", "torque_tv_per_s", "{:.0f}"),
