@@ -152,3 +152,14 @@ def test_offset_point_lies_d_ahead_along_the_tangent(t):
     th = heading(s)[0]
     assert zp[0] - s[0] == pytest.approx(d * math.cos(th), abs=1e-12)  # z_P = z + d t_hat, rounding
     assert zp[1] - s[1] == pytest.approx(d * math.sin(th), abs=1e-12)  # rounding only
+
+
+@pytest.mark.xfail(strict=True, reason="heading() flips by pi at a cusp of eq (30), so z_P = z + d t_hat "
+                   "jumps by 2 d = 0.2 m; the ASMC then commands ~2.7e4 N.m at t = 15 and 30 s")
+@pytest.mark.parametrize("tc", [15.0, 30.0])
+def test_offset_point_is_continuous_across_the_printed_cusps(tc):
+    d = 0.1
+    before = offset_point(trifolium_printed(tc - 1e-3), d)[0]
+    at = offset_point(trifolium_printed(tc), d)[0]
+    # z moves ~|a| dt^2/2 ~ 1e-6 m in 1 ms at the cusp; a continuous z_P moves as little
+    assert math.dist(before, at) <= 1e-3
