@@ -119,7 +119,7 @@ class RunRecorder:
     def __init__(self, path, *, recording_id: str, signal_names: Sequence[str],
                  reference_xy: Optional[np.ndarray] = None, robot: Optional[dict] = None,
                  prefix: str = "", title: str = "", blueprint: bool = True,
-                 rec: "rr.RecordingStream | None" = None):
+                 rec: "rr.RecordingStream | None" = None, connect: Optional[str] = None):
         self.signal_names = tuple(signal_names)
         if len(set(self.signal_names)) != len(self.signal_names):
             raise ValueError("duplicate signal names")
@@ -137,7 +137,11 @@ class RunRecorder:
             if path is None:
                 raise ValueError("give a path or a recording stream")
             rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
-            rec.save(Path(path), default_blueprint=bp)   # before any data, as save() requires
+            if connect:
+                # tee: the file always, and a running viewer at ``connect`` to watch live
+                rec.set_sinks(rr.FileSink(str(path)), rr.GrpcSink(connect), default_blueprint=bp)
+            else:
+                rec.save(Path(path), default_blueprint=bp)   # before any data, as save() requires
         elif bp is not None:
             rec.send_blueprint(bp, make_active=False, make_default=True)
         self.rec = rec

@@ -226,7 +226,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         both = all(c in controllers for c in CONTROLLER_NAMES)
         for c in controllers:
             jobs.append(dict(scenario=sc, controller=c, step=args.step, stop_time=stop, fmu_dir=fmu_dir,
-                             out_dir=out, order=args.order, keep_arrays=both, progress=progress))
+                             out_dir=out, order=args.order, keep_arrays=both, progress=progress,
+                             connect=args.connect))
     n_workers = args.jobs or min(len(jobs), os.cpu_count() or 1)
     t0 = time.perf_counter()
     if n_workers > 1 and len(jobs) > 1:

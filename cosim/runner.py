@@ -68,7 +68,8 @@ def reference_path(trajectory: int, t0: float, t1: float, n: int = 2000) -> Opti
 
 def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: float,
             fmu_dir: Path, out_dir: Optional[Path], order: str = "gauss-seidel",
-            keep_arrays: bool = False, progress: bool = False, block: int = 500) -> RunResult:
+            keep_arrays: bool = False, progress: bool = False, block: int = 500,
+            connect: Optional[str] = None) -> RunResult:
     """Co-simulate scenario x controller; write <out>/<scenario>-<controller>.rrd if out_dir."""
     res = RunResult(scenario.name, controller, step, stop_time)
     ctrl_params = scenario.controller_params(controller)
@@ -91,7 +92,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                 recorder = RunRecorder(path, recording_id=f"{scenario.name}-{controller}",
                                        signal_names=names,
                                        reference_xy=reference_path(trajectory, 0.0, stop_time),
-                                       title=f"{scenario.name} / {controller}")
+                                       title=f"{scenario.name} / {controller}", connect=connect)
                 res.recording = str(path)
             cols = {n: [] for n in wanted}
             cols["time"] = []
