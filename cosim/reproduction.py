@@ -28,7 +28,7 @@ CLAIMS = (
     ("peak torque when the slips start (2-4 s), circle", "peak_torque_2_to_4s_Nm", "paper-circle",
      {"asmc": 20.0, "dosm": 40.0}, "N.m",
      "The paper: DOSM above 40, ASMC below 20. The slip-velocity step at 2 s passes through E^-1 = M h^-1 "
-     "in the ASMC and gives a spike (notes, 'what the prototype reached')."),
+     "in the ASMC and gives a spike (notes, what the prototype reached); our DOSM, blind to slip, sees no step and stays low."),
     ("peak torque when the slips start (2-4 s), trifolium", "peak_torque_2_to_4s_Nm", "paper-trifolium",
      {"asmc": 20.0, "dosm": 40.0}, "N.m", "As for the circle."),
     ("chattering (torque ripple RMS, t >= 4 s), circle", "torque_ripple_rms_after_4s_Nm", "paper-circle",
