@@ -311,32 +311,32 @@ class Master:
             if row is not None:
                 row[:] = vals
             for u in units:
-                if u.n_in:
-                    u.in_np[:] = vals[u.gather]
-                    st = u.f_set(u.comp, u.in_vr, u.n_in, u.in_vals)
-                    if st > 1:
-                        self._fail(u, "fmi2SetReal", st, t)
+                self._set_inputs(u, vals, t)
             for u in units:
-                st = u.f_step(u.comp, t, h, 1)
-                if st > 1:
-                    self._fail(u, "fmi2DoStep", st, t)
+                self._step_unit(u, t, h)
             for u in units:
                 self._get_outputs(u, t + h)
         else:
             last = units[-1]
             for u in units:
-                if u.n_in:
-                    u.in_np[:] = vals[u.gather]
-                    st = u.f_set(u.comp, u.in_vr, u.n_in, u.in_vals)
-                    if st > 1:
-                        self._fail(u, "fmi2SetReal", st, t)
+                self._set_inputs(u, vals, t)
                 if u is last and row is not None:
                     row[:] = vals
-                st = u.f_step(u.comp, t, h, 1)
-                if st > 1:
-                    self._fail(u, "fmi2DoStep", st, t)
+                self._step_unit(u, t, h)
                 self._get_outputs(u, t + h)
         self.k += 1
+
+    def _set_inputs(self, u: _Unit, vals: np.ndarray, t: float) -> None:
+        if u.n_in:
+            u.in_np[:] = vals[u.gather]
+            st = u.f_set(u.comp, u.in_vr, u.n_in, u.in_vals)
+            if st > 1:
+                self._fail(u, "fmi2SetReal", st, t)
+
+    def _step_unit(self, u: _Unit, t: float, h: float) -> None:
+        st = u.f_step(u.comp, t, h, 1)
+        if st > 1:
+            self._fail(u, "fmi2DoStep", st, t)
 
     @property
     def _ordered(self) -> List[_Unit]:
