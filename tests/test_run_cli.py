@@ -105,3 +105,12 @@ def test_scenario_syntax_error_names_file_and_line(tmp_path):
     proc = run_cli("--scenario", str(bad), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2
     assert "bad.toml" in proc.stderr and "line 2" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.slow
+def test_run_recordings_carry_a_blueprint(short_run):
+    from rerun.chunk import RrdReader
+    out, _ = short_run
+    for name in ("paper-circle-asmc", "compare-paper-circle"):
+        reader = RrdReader(str(out / f"{name}.rrd"))
+        assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1
