@@ -296,6 +296,28 @@ class Master:
         if st > 1:
             self._fail(u, "fmi2GetReal", st, t)
 
+    def reset(self, parameters: Optional[Dict[str, Dict[str, float]]] = None) -> None:
+        """fmi2Reset every instance and initialize again, with new parameters per instance name.
+
+        Reuses the loaded FMUs: cheaper than a new Master for each case of a sweep.
+        """
+        for u in self.units.values():
+            if parameters and u.name in parameters:
+                u.inst.parameters = dict(parameters[u.name])
+            del u.logger.messages[:]
+            self._call(u, "fmi2Reset", u.slave.component)
+            u.initialized = False
+            c = u.slave.component
+            self._call(u, "fmi2SetupExperiment", c, 0, 0.0, self.start, 0, 0.0)
+            self._call(u, "fmi2EnterInitializationMode", c)
+            self._set_parameters(u)
+            self._call(u, "fmi2ExitInitializationMode", c)
+            u.initialized = True
+            self._check_log_errors(u, "fmi2ExitInitializationMode", self.start)
+        for u in self.units.values():
+            self._get_outputs(u, self.start)
+        self.k = 0
+
     # --- stepping ---------------------------------------------------------------
     @property
     def time(self) -> float:
