@@ -115,12 +115,8 @@ def _callbacks(logger: _Logger):
     libc.calloc.restype = ctypes.c_void_p
     cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(lambda n, s: libc.calloc(n, s))
     cb.freeMemory = fmi2CallbackFreeMemoryTYPE(lambda p: libc.free(ctypes.c_void_p(p)))
-    try:
-        # fmpy's C proxy formats printf-style messages before they reach Python
-        from fmpy.logging import addLoggerProxy
-        addLoggerProxy(ctypes.byref(cb))
-    except Exception:  # noqa: BLE001 - without the proxy messages arrive unformatted
-        pass
+    # no fmpy.logging.addLoggerProxy: it keeps one global target, so with several FMUs every
+    # message went to the last instance's logger. Our FMUs' shim passes text, not a format.
     return cb
 
 

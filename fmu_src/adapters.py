@@ -5,8 +5,9 @@ interface is declared nowhere else.  Two rules learnt from pythonfmu 0.7's wrapp
 
 * a Python exception in any callback makes the wrapper free the Python instance and
   report fmi2Fatal; the host's next call then crashes.  So no callback here raises:
-  errors are logged through the FMI logger and reported as a failed doStep
-  (fmi2Discard) or, where the wrapper has no error path, ignored with an error log;
+  errors are logged through the FMI logger with status error, and the FMU's binary,
+  the status shim of fmu_src/status_shim.c, turns a call that logged an error into
+  fmi2Error (the wrapper alone can return only OK, Discard or Fatal);
 * the wrapper finds the slave class by the literal text ``class X(Fmi2Slave):`` in the
   entry script, which fmu_src/build.py generates.
 Standard library only: these FMUs run in any host that provides a Python 3.

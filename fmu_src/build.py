@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import os
 import re
 import shutil
 import subprocess
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
+from typing import Optional
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
@@ -48,7 +51,7 @@ def source_hash() -> str:
     """Hash of the bundled sources and of this build script (10 hex digits)."""
     import pythonfmu
     h = hashlib.sha256(pythonfmu.__version__.encode())
-    for f in source_files() + [Path(__file__).resolve()]:
+    for f in source_files() + [ROOT / "fmu_src" / "status_shim.c", Path(__file__).resolve()]:
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:10]
@@ -70,6 +73,36 @@ def _stage(dest: Path, pkg: str) -> Path:
     return root
 
 
+def compile_status_shim(dest: Path) -> Optional[Path]:
+    """Compile fmu_src/status_shim.c into dest (Linux); None, with a warning, without a compiler."""
+    if not sys.platform.startswith("linux"):
+        return None
+    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
+    if cc is None:
+        print("warning: no C compiler: the FMUs keep pythonfmu's wrapper, which cannot report "
+              "fmi2Error (see fmu_src/status_shim.c)", file=sys.stderr)
+        return None
+    out = Path(dest) / "status_shim.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden", "-o", str(out),
+                    str(ROOT / "fmu_src" / "status_shim.c"), "-ldl"], check=True)
+    return out
+
+
+def _install_shim(fmu: Path, model_id: str, shim: Path) -> None:
+    """Make the shim the FMU's linux64 binary, with pythonfmu's wrapper renamed beside it."""
+    lib = f"binaries/linux64/{model_id}.so"
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == lib:
+                zout.writestr(f"binaries/linux64/{model_id}_pythonfmu.so", data)
+            else:
+                zout.writestr(item, data)
+        zout.write(shim, lib)
+    tmp.replace(fmu)
+
+
 def build(out_dir: Path = DEFAULT_OUT, names=None) -> dict:
     """Build the FMUs into out_dir; return {model identifier: path}."""
     from pythonfmu.builder import FmuBuilder
@@ -79,6 +112,8 @@ def build(out_dir: Path = DEFAULT_OUT, names=None) -> dict:
     digest = source_hash()
     pkg = f"_wmr_{digest}"
     built = {}
+    shim_dir = Path(tempfile.mkdtemp(prefix="wmr_shim_"))
+    shim = compile_status_shim(shim_dir)
     for name in names or FMUS:
         adapter = FMUS[name]
         with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as tmp:
@@ -100,8 +135,11 @@ def build(out_dir: Path = DEFAULT_OUT, names=None) -> dict:
                 needsExecutionTool=False, canGetAndSetFMUstate=True, canSerializeFMUstate=True,
                 canHandleVariableCommunicationStepSize=True)
             built[name] = Path(path)
+            if shim is not None:
+                _install_shim(built[name], name, shim)
         for mod in [m for m in sys.modules if m == pkg or m.startswith(pkg + ".") or m.endswith(digest)]:
             del sys.modules[mod]
+    shutil.rmtree(shim_dir, ignore_errors=True)
     (out_dir / HASH_FILE).write_text(digest + "\n")
     return built
 

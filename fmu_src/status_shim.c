@@ -1,0 +1,281 @@
+/*
+ * FMI 2.0 co-simulation status shim around pythonfmu's wrapper library.
+ *
+ * pythonfmu 0.7's wrapper can only return fmi2OK, fmi2Discard or fmi2Fatal: an error
+ * that the Python model logs does not change the status, and a Python exception is
+ * fatal and frees the instance, after which the next call crashes the host.
+ * This shim is the FMU's binary: it loads the wrapper (<id>_pythonfmu.so beside it),
+ * forwards every call, and
+ *   - returns fmi2Error for a call during which the model logged an error;
+ *   - after a fatal status, answers every call with fmi2Error and a log message
+ *     instead of calling into the freed instance.
+ * Built by fmu_src/build.py with the machine's C compiler (Linux).
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char *fmi2String;
+typedef char fmi2Byte;
+typedef int fmi2Status; /* fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending */
+typedef int fmi2Type;
+typedef int fmi2StatusKind;
+enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending };
+
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String,
+                                   fmi2String, ...);
+typedef void *(*fmi2CallbackAllocateMemory)(size_t, size_t);
+typedef void (*fmi2CallbackFreeMemory)(void *);
+typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocateMemory;
+    fmi2CallbackFreeMemory freeMemory;
+    fmi2StepFinished stepFinished;
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+#define EXPORT __attribute__((visibility("default")))
+
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions user;  /* the host's callbacks */
+    fmi2CallbackFunctions mine;  /* given to the wrapper: our logger, our environment */
+    char name[256];
+    int worst;                   /* worst status logged during the current call */
+    int dead;                    /* the wrapper returned fatal: never call it again */
+} Shim;
+
+static void *lib = NULL;
+
+static void *inner_symbol(const char *name) {
+    if (!lib) {
+        Dl_info info;
+        if (!dladdr((void *)&inner_symbol, &info) || !info.dli_fname) return NULL;
+        char path[4096];
+        size_t n = strlen(info.dli_fname);
+        if (n < 3 || n + 16 >= sizeof(path)) return NULL;
+        memcpy(path, info.dli_fname, n - 3); /* strip ".so" */
+        strcpy(path + n - 3, "_pythonfmu.so");
+        lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+        if (!lib) {
+            fprintf(stderr, "FMU status shim: cannot load %s: %s\n", path, dlerror());
+            return NULL;
+        }
+    }
+    return dlsym(lib, name);
+}
+
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                        fmi2String category, fmi2String message, ...) {
+    Shim *s = (Shim *)env;
+    char buf[8192];
+    va_list ap;
+    va_start(ap, message);
+    vsnprintf(buf, sizeof(buf), message ? message : "", ap);
+    va_end(ap);
+    if (status > s->worst) s->worst = status;
+    if (!s->user.logger) return;
+    /* pass the text as the format itself (with % doubled) so that a host that cannot read
+       variadic arguments, such as a ctypes callback, still gets the message */
+    char esc[16384];
+    size_t j = 0;
+    for (size_t i = 0; buf[i] && j + 2 < sizeof(esc); i++) {
+        if (buf[i] == '%') esc[j++] = '%';
+        esc[j++] = buf[i];
+    }
+    esc[j] = 0;
+    s->user.logger(s->user.componentEnvironment, instance, status, category, esc);
+}
+
+static void say(Shim *s, fmi2Status status, const char *msg) {
+    if (s->user.logger)  /* msg is a constant without % */
+        s->user.logger(s->user.componentEnvironment, s->name, status, "logStatusError", msg);
+}
+
+/* Map the wrapper's status: an error logged during the call becomes fmi2Error. */
+static fmi2Status finish(Shim *s, fmi2Status st) {
+    if (st == fmi2Fatal) {
+        s->dead = 1;
+        say(s, fmi2Error, "the Python model failed fatally; this instance can only be freed");
+        return fmi2Error;
+    }
+    if (s->worst >= fmi2Error && st < fmi2Error) return fmi2Error;
+    return st;
+}
+
+#define GUARD(c)                                                   \
+    Shim *s = (Shim *)(c);                                         \
+    if (!s) return fmi2Error;                                      \
+    if (s->dead) {                                                 \
+        say(s, fmi2Error, "call refused: an earlier call failed fatally"); \
+        return fmi2Error;                                          \
+    }                                                              \
+    s->worst = fmi2OK;
+
+#define FORWARD(fname, proto, ...)                                 \
+    typedef fmi2Status(*fname##_t) proto;                          \
+    static fname##_t f = NULL;                                     \
+    if (!f) f = (fname##_t)inner_symbol(#fname);                   \
+    if (!f) return fmi2Error;                                      \
+    return finish(s, f(s->inner, __VA_ARGS__));
+
+EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                                     fmi2String resources, const fmi2CallbackFunctions *cb,
+                                     fmi2Boolean visible, fmi2Boolean loggingOn) {
+    typedef fmi2Component (*inst_t)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                    const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
+    inst_t f = (inst_t)inner_symbol("fmi2Instantiate");
+    if (!f || !cb) return NULL;
+    Shim *s = (Shim *)calloc(1, sizeof(Shim));
+    if (!s) return NULL;
+    s->user = *cb;
+    s->mine = *cb;
+    s->mine.logger = shim_logger;
+    s->mine.componentEnvironment = s;
+    snprintf(s->name, sizeof(s->name), "%s", name ? name : "");
+    s->inner = f(name, type, guid, resources, &s->mine, visible, loggingOn);
+    if (!s->inner) {
+        free(s);
+        return NULL;
+    }
+    return s;
+}
+
+EXPORT void fmi2FreeInstance(fmi2Component c) {
+    Shim *s = (Shim *)c;
+    if (!s) return;
+    if (!s->dead) {
+        typedef void (*free_t)(fmi2Component);
+        free_t f = (free_t)inner_symbol("fmi2FreeInstance");
+        if (f) f(s->inner);
+    }
+    free(s);
+}
+
+EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
+    GUARD(c) FORWARD(fmi2SetDebugLogging, (fmi2Component, fmi2Boolean, size_t, const fmi2String *), on, n, cats)
+}
+EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start,
+                                      fmi2Boolean stopDef, fmi2Real stop) {
+    GUARD(c) FORWARD(fmi2SetupExperiment, (fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real),
+                     tolDef, tol, start, stopDef, stop)
+}
+EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+    GUARD(c)
+    typedef fmi2Status (*g_t)(fmi2Component);
+    static g_t f = NULL;
+    if (!f) f = (g_t)inner_symbol("fmi2EnterInitializationMode");
+    return f ? finish(s, f(s->inner)) : fmi2Error;
+}
+EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+    GUARD(c)
+    typedef fmi2Status (*g_t)(fmi2Component);
+    static g_t f = NULL;
+    if (!f) f = (g_t)inner_symbol("fmi2ExitInitializationMode");
+    return f ? finish(s, f(s->inner)) : fmi2Error;
+}
+EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
+    GUARD(c)
+    typedef fmi2Status (*g_t)(fmi2Component);
+    static g_t f = NULL;
+    if (!f) f = (g_t)inner_symbol("fmi2Terminate");
+    return f ? finish(s, f(s->inner)) : fmi2Error;
+}
+EXPORT fmi2Status fmi2Reset(fmi2Component c) {
+    GUARD(c)
+    typedef fmi2Status (*g_t)(fmi2Component);
+    static g_t f = NULL;
+    if (!f) f = (g_t)inner_symbol("fmi2Reset");
+    return f ? finish(s, f(s->inner)) : fmi2Error;
+}
+EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
+    GUARD(c)
+    typedef fmi2Status (*g_t)(fmi2Component);
+    static g_t f = NULL;
+    if (!f) f = (g_t)inner_symbol("fmi2CancelStep");
+    return f ? finish(s, f(s->inner)) : fmi2Error;
+}
+
+#define GETSET(fname, T)                                                                      \
+    EXPORT fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t n, T v[]) { \
+        GUARD(c) FORWARD(fname, (fmi2Component, const fmi2ValueReference *, size_t, T *), vr, n, v) \
+    }
+GETSET(fmi2GetReal, fmi2Real)
+GETSET(fmi2GetInteger, fmi2Integer)
+GETSET(fmi2GetBoolean, fmi2Boolean)
+GETSET(fmi2GetString, fmi2String)
+GETSET(fmi2SetReal, const fmi2Real)
+GETSET(fmi2SetInteger, const fmi2Integer)
+GETSET(fmi2SetBoolean, const fmi2Boolean)
+GETSET(fmi2SetString, const fmi2String)
+
+EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st) {
+    GUARD(c) FORWARD(fmi2GetFMUstate, (fmi2Component, fmi2FMUstate *), st)
+}
+EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate st) {
+    GUARD(c) FORWARD(fmi2SetFMUstate, (fmi2Component, fmi2FMUstate), st)
+}
+EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *st) {
+    GUARD(c) FORWARD(fmi2FreeFMUstate, (fmi2Component, fmi2FMUstate *), st)
+}
+EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st, size_t *n) {
+    GUARD(c) FORWARD(fmi2SerializedFMUstateSize, (fmi2Component, fmi2FMUstate, size_t *), st, n)
+}
+EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate st, fmi2Byte b[], size_t n) {
+    GUARD(c) FORWARD(fmi2SerializeFMUstate, (fmi2Component, fmi2FMUstate, fmi2Byte *, size_t), st, b, n)
+}
+EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *st) {
+    GUARD(c) FORWARD(fmi2DeSerializeFMUstate, (fmi2Component, const fmi2Byte *, size_t, fmi2FMUstate *), b, n, st)
+}
+EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                               const fmi2ValueReference z[], size_t nz,
+                                               const fmi2Real dv[], fmi2Real dz[]) {
+    GUARD(c) FORWARD(fmi2GetDirectionalDerivative,
+                     (fmi2Component, const fmi2ValueReference *, size_t, const fmi2ValueReference *, size_t,
+                      const fmi2Real *, fmi2Real *), u, nu, z, nz, dv, dz)
+}
+EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                              const fmi2Integer order[], const fmi2Real v[]) {
+    GUARD(c) FORWARD(fmi2SetRealInputDerivatives,
+                     (fmi2Component, const fmi2ValueReference *, size_t, const fmi2Integer *, const fmi2Real *),
+                     vr, n, order, v)
+}
+EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                               const fmi2Integer order[], fmi2Real v[]) {
+    GUARD(c) FORWARD(fmi2GetRealOutputDerivatives,
+                     (fmi2Component, const fmi2ValueReference *, size_t, const fmi2Integer *, fmi2Real *),
+                     vr, n, order, v)
+}
+EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    GUARD(c) FORWARD(fmi2DoStep, (fmi2Component, fmi2Real, fmi2Real, fmi2Boolean), t, h, noSetPrior)
+}
+EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) {
+    GUARD(c) FORWARD(fmi2GetStatus, (fmi2Component, fmi2StatusKind, fmi2Status *), k, v)
+}
+EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    GUARD(c) FORWARD(fmi2GetRealStatus, (fmi2Component, fmi2StatusKind, fmi2Real *), k, v)
+}
+EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) {
+    GUARD(c) FORWARD(fmi2GetIntegerStatus, (fmi2Component, fmi2StatusKind, fmi2Integer *), k, v)
+}
+EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    GUARD(c) FORWARD(fmi2GetBooleanStatus, (fmi2Component, fmi2StatusKind, fmi2Boolean *), k, v)
+}
+EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) {
+    GUARD(c) FORWARD(fmi2GetStringStatus, (fmi2Component, fmi2StatusKind, fmi2String *), k, v)
+}
