@@ -335,13 +335,22 @@ class Master:
             for u in units:
                 self._get_outputs(u, t + h)
         else:
+            # the hot loop of every run: the calls are inlined, each status still checked
             last = units[-1]
             for u in units:
-                self._set_inputs(u, vals, t)
+                if u.n_in:
+                    u.in_np[:] = vals[u.gather]
+                    st = u.f_set(u.comp, u.in_vr, u.n_in, u.in_vals)
+                    if st > 1:
+                        self._fail(u, "fmi2SetReal", st, t)
                 if u is last and row is not None:
                     row[:] = vals
-                self._step_unit(u, t, h)
-                self._get_outputs(u, t + h)
+                st = u.f_step(u.comp, t, h, 1)
+                if st > 1:
+                    self._fail(u, "fmi2DoStep", st, t)
+                st = u.f_get(u.comp, u.out_vr, u.n_out, u.out_ptr)
+                if st > 1:
+                    self._fail(u, "fmi2GetReal", st, t + h)
         self.k += 1
 
     def _set_inputs(self, u: _Unit, vals: np.ndarray, t: float) -> None:

@@ -68,7 +68,7 @@ def reference_path(trajectory: int, t0: float, t1: float, n: int = 2000) -> Opti
 
 def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: float,
             fmu_dir: Path, out_dir: Optional[Path], order: str = "gauss-seidel",
-            keep_arrays: bool = False, progress: bool = False, block: int = 500,
+            keep_arrays: bool = False, progress: bool = False, block: int = 2000,
             connect: Optional[str] = None) -> RunResult:
     """Co-simulate scenario x controller; write <out>/<scenario>-<controller>.rrd if out_dir."""
     res = RunResult(scenario.name, controller, step, stop_time)

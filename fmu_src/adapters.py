@@ -66,20 +66,25 @@ class ModelAdapter(Fmi2Slave):
         self._u: List[float] = [0.0] * len(self.INPUTS)
         self._y: List[float] = [0.0] * len(self.OUTPUTS)
         self._rsetters, self._rgetters, self._isetters, self._igetters = {}, {}, {}, {}
+        self._in_index: Dict[int, int] = {}
+        self._out_index: Dict[int, int] = {}
+        self._plans: Dict[tuple, object] = {}
         for name, default, meta in self.PARAMS.describe():
             self._add_param(name, default, meta)
         for name, default, unit, doc, choices in self.EXTRA_PARAMS:
             self._add_param(name, default, {"unit": unit, "doc": doc, "choices": choices,
                                             "integer": True})
         for i, (name, unit, doc) in enumerate(self.INPUTS):
-            self._register(Real(name, causality=Fmi2Causality.input, description=doc,
-                                variability=Fmi2Variability.continuous,
-                                getter=lambda i=i: self._u[i], setter=lambda v, i=i: self._set_input(i, v)),
-                           unit)
+            var = Real(name, causality=Fmi2Causality.input, description=doc,
+                       variability=Fmi2Variability.continuous,
+                       getter=lambda i=i: self._u[i], setter=lambda v, i=i: self._set_input(i, v))
+            self._register(var, unit)
+            self._in_index[var.value_reference] = i
         for i, (name, unit, doc) in enumerate(self.OUTPUTS):
-            self._register(Real(name, causality=Fmi2Causality.output, description=doc,
-                                variability=Fmi2Variability.continuous,
-                                getter=lambda i=i: self._y[i]), unit)
+            var = Real(name, causality=Fmi2Causality.output, description=doc,
+                       variability=Fmi2Variability.continuous, getter=lambda i=i: self._y[i])
+            self._register(var, unit)
+            self._out_index[var.value_reference] = i
 
     # --- registration -------------------------------------------------------------
     def _add_param(self, name: str, default, meta: dict) -> None:
@@ -139,8 +144,33 @@ class ModelAdapter(Fmi2Slave):
             else:
                 s(v)
 
+    def _plan(self, vrs, inputs: bool):
+        """A fast accessor for a list of value references seen before, or None.
+
+        A master reads and writes the same vr lists every step; for outputs (inputs)
+        only, a slice or itemgetter over the value list replaces a lambda per variable.
+        """
+        key = (inputs, tuple(vrs))
+        plan = self._plans.get(key)
+        if plan is None and key not in self._plans:
+            table = self._in_index if inputs else self._out_index
+            idx = [table.get(vr) for vr in vrs]
+            if idx and None not in idx:
+                if idx == list(range(idx[0], idx[0] + len(idx))):
+                    plan = slice(idx[0], idx[0] + len(idx))
+                else:
+                    plan = idx
+            self._plans[key] = plan
+        return plan
+
     def get_real(self, vrs):
         try:
+            plan = self._plan(vrs, False)
+            if plan is not None:
+                if type(plan) is slice:
+                    return self._y[plan]
+                y = self._y
+                return [y[i] for i in plan]
             return self._get(self._rgetters, vrs, "Real", math.nan)
         except Exception as exc:  # noqa: BLE001 - see module docstring
             self._error(f"getReal failed: {exc!r}")
@@ -148,6 +178,15 @@ class ModelAdapter(Fmi2Slave):
 
     def set_real(self, vrs, values):
         try:
+            plan = self._plan(vrs, True)
+            if plan is not None:
+                if type(plan) is slice:
+                    self._u[plan] = values
+                else:
+                    u = self._u
+                    for i, v in zip(plan, values):
+                        u[i] = v
+                return
             self._set(self._rsetters, vrs, values, "Real")
         except Exception as exc:  # noqa: BLE001
             self._error(f"setReal failed: {exc!r}")
@@ -236,10 +275,11 @@ class ModelAdapter(Fmi2Slave):
                 self._error(f"doStep at t = {current_time!r} s: the expected communication point "
                             f"is {self._t!r} s")
                 return False
-            for (name, _, _), v in zip(self.INPUTS, self._u):
-                if not math.isfinite(v):
-                    self._error(f"input {name} = {v!r} at t = {current_time!r} s is not finite")
-                    return False
+            if not math.isfinite(sum(self._u)):  # one check in the common case
+                for (name, _, _), v in zip(self.INPUTS, self._u):
+                    if not math.isfinite(v):
+                        self._error(f"input {name} = {v!r} at t = {current_time!r} s is not finite")
+                        return False
             msg = self._step(current_time, step_size)
             if msg:
                 self._error(f"at t = {current_time!r} s: {msg}")
@@ -382,9 +422,10 @@ class WmrPlantAdapter(ModelAdapter):
         pl = self._plant
         pl.step(t, h, self._u[0], self._u[1])
         y = pl.outputs()
-        for name, v in zip(pwmr.OUTPUT_NAMES, y):
-            if not math.isfinite(v):
-                return f"the plant state diverged: output {name} = {v!r}"
+        if not math.isfinite(sum(y)):
+            for name, v in zip(pwmr.OUTPUT_NAMES, y):
+                if not math.isfinite(v):
+                    return f"the plant state diverged: output {name} = {v!r}"
         if abs(y[0]) > 1e6 or abs(y[1]) > 1e6:
             return f"the plant state diverged: pose ({y[0]!r}, {y[1]!r}) m is beyond 1e6 m"
         self._y = list(y)
