@@ -171,6 +171,9 @@ class RunRecorder:
                                                        colors=[_GREEN]), static=True)
         for g in self._groups:
             rec.log(g.path, rr.SeriesLines(names=list(g.names), colors=list(g.colors)), static=True)
+        # log() goes through a batching thread, send_columns() does not: flush so that the
+        # static chunks always precede the data and two equal runs give equal files
+        rec.flush()
 
     def log_block(self, times_s: np.ndarray, values: np.ndarray) -> None:
         """Log rows ``values[i]`` (shape (n, k), SI) at ``times_s[i]`` (s), one sample per row."""

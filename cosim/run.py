@@ -140,8 +140,18 @@ def _check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> None:
         if not zipfile.is_zipfile(path):
             raise UsageError(f"FMU {path} is not a zip archive, so not an FMU")
         with zipfile.ZipFile(path) as zf:
-            if "modelDescription.xml" not in zf.namelist():
+            names = zf.namelist()
+            if "modelDescription.xml" not in names:
                 raise UsageError(f"FMU {path} has no modelDescription.xml, so it is not an FMU")
+            import re
+            text = zf.read("modelDescription.xml").decode("utf-8", "replace")
+        m = re.search(r'<CoSimulation[^>]*modelIdentifier="([^"]+)"', text)
+        if m is None:
+            raise UsageError(f"FMU {path} is not a co-simulation FMU (no CoSimulation modelIdentifier)")
+        lib = f"binaries/linux64/{m.group(1)}.so"
+        if sys.platform.startswith("linux") and lib not in names:
+            raise UsageError(f"FMU {path} declares modelIdentifier '{m.group(1)}' but has no {lib}: "
+                             "its modelDescription does not match its binaries; refusing to load it")
 
 
 def _list() -> int:
@@ -156,8 +166,8 @@ def _list() -> int:
     return 0
 
 
-def _worker_init() -> None:
-    install_signal_handlers()
+def _worker_init(shared) -> None:
+    install_signal_handlers(shared)
 
 
 def _run_job(args) -> RunResult:
@@ -218,7 +228,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         fmu_dir = DEFAULT_OUT
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
-    install_signal_handlers()
+    import multiprocessing
+    shared_stop = multiprocessing.get_context("fork").Value("i", 0)
+    install_signal_handlers(shared_stop)
     progress = not args.no_progress and sys.stderr.isatty()
     jobs = []
     for sc in scenarios:
@@ -231,7 +243,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     n_workers = args.jobs or min(len(jobs), os.cpu_count() or 1)
     t0 = time.perf_counter()
     if n_workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(max_workers=n_workers, initializer=_worker_init) as pool:
+        with ProcessPoolExecutor(max_workers=n_workers, initializer=_worker_init, initargs=(shared_stop,),
+                                 mp_context=multiprocessing.get_context("fork")) as pool:
             results = list(pool.map(_run_job, jobs))
     else:
         results = [_run_job(j) for j in jobs]
@@ -256,7 +269,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
           f"{'es' if n_workers > 1 else ''}); recordings and metrics.json in {out}/")
     sig = stop_signal()
     if sig is not None or any(r.status == "interrupted" for r in results):
-        print("interrupted: the recordings hold everything up to the stop", file=sys.stderr)
+        for r in results:
+            print(f"  {r.scenario}/{r.controller}: reached t = {r.simulated_s:.3f} s of {r.stop_time_s:g} s",
+                  file=sys.stderr)
+        print("interrupted: every FMU was closed and the recordings hold everything up to the stop",
+              file=sys.stderr)
         return 143 if sig == 15 else 130
     return 1 if any(r.status == "failed" for r in results) else 0
 

@@ -17,20 +17,29 @@ from cosim.metrics import METRIC_KEYS, compute_metrics
 from cosim.scenarios import Scenario
 
 FMU_FILES = {"plant": "WmrPlant.fmu", "asmc": "AsmcController.fmu", "dosm": "DosmController.fmu"}
-_stop_requested = {"signal": None}
+_stop_requested = {"signal": None, "event": None}
 
 
 def request_stop(signum, frame) -> None:
-    """Signal handler: finish the current step, then stop cleanly."""
+    """Signal handler: finish the current step, then stop cleanly (and tell the workers)."""
     _stop_requested["signal"] = signum
+    if _stop_requested["event"] is not None:
+        _stop_requested["event"].value = signum
 
 
-def install_signal_handlers() -> None:
+def install_signal_handlers(shared=None) -> None:
+    """SIGINT and SIGTERM stop runs after the current step; ``shared`` (a multiprocessing
+    Value) carries the stop to worker processes that the signal did not reach."""
+    if shared is not None:
+        _stop_requested["event"] = shared
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
 
 
 def stop_signal() -> Optional[int]:
+    ev = _stop_requested["event"]
+    if _stop_requested["signal"] is None and ev is not None and ev.value:
+        _stop_requested["signal"] = ev.value
     return _stop_requested["signal"]
 
 
@@ -80,6 +89,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
     recorder = None
     bar = None
     t_wall = time.perf_counter()
+    master = None
     try:
         with Master(instances, step, order=order) as master:
             master.initialize()
@@ -93,7 +103,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                                        signal_names=names,
                                        reference_xy=reference_path(trajectory, 0.0, stop_time),
                                        title=f"{scenario.name} / {controller}", connect=connect)
-                res.recording = str(path)
+                res.recording = path.name  # relative to the output folder
             cols = {n: [] for n in wanted}
             cols["time"] = []
 
@@ -123,10 +133,10 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
             if stop_signal() is not None:
                 res.status = "interrupted"
                 res.error = f"interrupted by signal {stop_signal()} at t = {master.time:.6g} s"
-    except CosimError as exc:
+    except (CosimError, ValueError, OSError) as exc:
         res.status, res.error = "failed", str(exc)
-    except (ValueError, OSError) as exc:
-        res.status, res.error = "failed", str(exc)
+        if master is not None:
+            res.steps, res.simulated_s = master.k, master.time
     finally:
         if bar is not None:
             bar.close()

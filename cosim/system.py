@@ -1,0 +1,69 @@
+"""The closed-loop system, described once: instances, FMU files, connections, case-1 parameters.
+
+Used by the SSP writer (cosim/ssp.py, build/WmrClosedLoop.ssp), by the FMI cross-check
+files (cosim/cross_check.py) and, through ``closed_loop``, by the master's runs.
+
+* instances, in this order: ``controller`` (AsmcController.fmu or DosmController.fmu),
+  then ``plant`` (WmrPlant.fmu).  The order is the master's Gauss-Seidel order;
+  libcosim and the Jacobi order do not depend on it;
+* connections: every input takes the output of the same name of the other FMU, read from
+  the FMUs' modelDescription.xml (cosim.master.connect_by_name): the plant's 11 measured
+  outputs into the controller, the controller's tau_R and tau_L into the plant.  The
+  controller's reference inputs (x_ref ...) stay unconnected: trajectory 1 computes the
+  reference inside the FMU;
+* parameters of the paper's case 1, taken from the scenario file
+  cosim/scenarios/paper-circle.toml (plant x0, y0, theta0; controller trajectory = 1),
+  so they are written nowhere else.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+from cosim.master import Connection, FmuInstance, connect_by_name
+
+SYSTEM_NAME = "WmrClosedLoop"
+CASE1_SCENARIO = "paper-circle"
+STEP = 1e-3                  # s, the communication step of the paper's runs
+CONTROLLER, PLANT = "controller", "plant"   # instance names
+FMU_FILES = {"plant": "WmrPlant.fmu", "asmc": "AsmcController.fmu", "dosm": "DosmController.fmu"}
+CONTROLLER_KINDS = ("asmc", "dosm")
+
+
+def case1_parameters(controller: str = "asmc") -> Dict[str, Dict[str, float]]:
+    """{instance name: {parameter: value}} of the paper's case 1, from paper-circle.toml."""
+    from cosim import scenarios
+    sc = scenarios.load(CASE1_SCENARIO)
+    return {CONTROLLER: sc.controller_params(controller), PLANT: dict(sc.plant)}
+
+
+def case1_stop_time() -> float:
+    from cosim import scenarios
+    return scenarios.load(CASE1_SCENARIO).stop_time
+
+
+def _descriptions(instances):
+    from fmpy import read_model_description
+    return {i.name: read_model_description(str(i.path), validate=False) for i in instances}
+
+
+def closed_loop(controller: str, fmu_dir: Path, plant_params: Optional[Dict] = None,
+                controller_params: Optional[Dict] = None) -> Tuple[List[FmuInstance], List[Connection]]:
+    """The closed loop's instances (controller first) and connections (by equal names).
+
+    ``plant_params`` / ``controller_params``: parameter values by name; None means the
+    paper's case 1, {} the FMUs' own defaults.
+    """
+    if controller not in CONTROLLER_KINDS:
+        raise ValueError(f"unknown controller {controller!r}: use one of {', '.join(CONTROLLER_KINDS)}")
+    case1 = case1_parameters(controller) if plant_params is None or controller_params is None else {}
+    cp = dict(case1[CONTROLLER] if controller_params is None else controller_params)
+    pp = dict(case1[PLANT] if plant_params is None else plant_params)
+    fmu_dir = Path(fmu_dir)
+    instances = [FmuInstance(CONTROLLER, fmu_dir / FMU_FILES[controller], cp),
+                 FmuInstance(PLANT, fmu_dir / FMU_FILES["plant"], pp)]
+    for inst in instances:
+        if not Path(inst.path).is_file():
+            raise ValueError(f"FMU file {inst.path} does not exist; build the FMUs with "
+                             f"python fmu_src/build.py")
+    return instances, connect_by_name(instances, _descriptions(instances))
