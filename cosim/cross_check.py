@@ -21,7 +21,8 @@ in Gauss-Seidel order [controller, plant] with step h for ``stop_time`` seconds:
   torque held over [t_k, t_k+1]), as an importer that samples after each doStep sees them.
 
 Every value is written with 17 significant digits, so an importer that sets the inputs
-at the CSV's own time points reproduces the reference to rounding.
+at the CSV's own time points reproduces the reference to rounding (fmpy: 1e-14 relative
+for the plant, 1.5e-11 for the ASMC, whose gains amplify fmpy's 1-ulp step differences).
 """
 from __future__ import annotations
 
@@ -124,8 +125,9 @@ def write_cross_check(fmu_dir: Path, out_dir: Optional[Path] = None, *, step: fl
                 f"Exported by {md.generationTool} from wmr-asmc-cosim (fmu_src/build.py).\n"
                 f"Reference: closed loop {loop} with default parameters (the paper's case 1), "
                 f"fixed step {step} s, 0 to {stop_time} s, Gauss-Seidel order controller then "
-                f"plant, run by cosim/master.py; the FMU alone with {model}_in.csv reproduces "
-                f"{model}_ref.csv to rounding.\n"
+                f"plant, run by cosim/master.py. The FMU alone with {model}_in.csv and the "
+                f"step of {model}_ref.opt reproduces {model}_ref.csv to about 1e-11 relative "
+                f"(importers' step sizes t_k+1 - t_k differ from h by an ulp).\n"
                 "The FMU needs a Python 3 interpreter in the host process (pythonfmu): a "
                 "non-Python host on Linux must preload libpython3.x.so (see README.md, "
                 "\"Using the FMUs in other tools\").\n")

@@ -6,6 +6,7 @@ Examples:
   python cosim/run.py --scenario my-case.toml --set plant.m_G=12 --set asmc.k3=600
   python cosim/run.py --stop-time 5 --out runs/quick --order jacobi
   python cosim/run.py --list                           # scenarios and parameters
+  python cosim/run.py --ssp build/WmrClosedLoop.ssp    # an SSP's system, with its parameter bindings
   rerun runs/latest/compare-paper-circle.rrd           # look at a comparison
 """
 from __future__ import annotations
@@ -58,7 +59,8 @@ def _parser() -> argparse.ArgumentParser:
                     help=f"scenario to run (repeatable; default: {', '.join(scn.DEFAULT_SCENARIOS)})")
     ap.add_argument("--controller", action="append", metavar="NAME",
                     help="controller: asmc or dosm (repeatable; default: both)")
-    ap.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 1e-3)")
+    ap.add_argument("--step", type=float, default=None,
+                    help="communication step in s (default 1e-3; with --ssp, the SSP's step)")
     ap.add_argument("--stop-time", type=float, help="stop time in s (default: the scenario's)")
     ap.add_argument("--out", type=Path, default=Path("runs/latest"), help="output folder (default runs/latest)")
     ap.add_argument("--order", choices=ORDERS, default="gauss-seidel",
@@ -71,6 +73,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--list", action="store_true", help="list scenarios and parameters, then exit")
+    ap.add_argument("--ssp", type=Path, metavar="FILE.ssp",
+                    help="run the system of an SSP file (its FMUs, connections, ParameterBindings, "
+                         "step and stop time) instead of scenarios; libcosim's order is --order jacobi")
     return ap
 
 
@@ -131,7 +136,7 @@ def _check_out(out: Path) -> None:
 
 def _check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> None:
     import zipfile
-    from cosim.runner import FMU_FILES
+    from cosim.system import FMU_FILES
     for key in ["plant", *controllers]:
         path = fmu_dir / FMU_FILES[key]
         if not path.is_file():
@@ -192,10 +197,67 @@ def _table(results: List[RunResult]) -> str:
     return "\n".join(lines)
 
 
+def _run_ssp(args) -> int:
+    """--ssp FILE: the SSP's system through our master; <out>/<stem>.rrd and metrics.json."""
+    from cosim.scenarios import Scenario
+    from cosim.ssp import SspError, read_ssp
+    try:
+        if args.scenario or args.controller or args.set or args.fmu_dir:
+            raise UsageError("--ssp runs the system the SSP file describes: it does not combine with "
+                             "--scenario, --controller, --set or --fmu-dir (change the SSP's bindings)")
+        try:
+            sy = read_ssp(args.ssp)
+        except (SspError, OSError) as exc:
+            raise UsageError(str(exc)) from None
+    except UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    with sy:
+        try:
+            step = args.step if args.step is not None else sy.step
+            if step is None:
+                raise UsageError(f"{args.ssp} has no osp:FixedStepAlgorithm baseStepSize; give --step")
+            stop = args.stop_time if args.stop_time is not None else sy.stop
+            if stop is None:
+                raise UsageError(f"{args.ssp} has no DefaultExperiment stopTime; give --stop-time")
+            if sy.start != 0.0:
+                raise UsageError(f"{args.ssp} starts at {sy.start} s; only start time 0 is supported")
+            _check_times(step, stop, str(args.ssp))
+            _check_out(args.out)
+        except UsageError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        kinds = {"AsmcController.fmu": "asmc", "DosmController.fmu": "dosm"}
+        ctrl = next((i for i in sy.instances if Path(i.path).name in kinds), None)
+        plant = next((i for i in sy.instances if Path(i.path).name == "WmrPlant.fmu"), None)
+        sc = Scenario(name=args.ssp.stem, path=args.ssp, stop_time=stop,
+                      plant=dict(plant.parameters) if plant else {},
+                      controller=dict(ctrl.parameters) if ctrl else {})
+        args.out.mkdir(parents=True, exist_ok=True)
+        install_signal_handlers()
+        res = run_one(sc, kinds[Path(ctrl.path).name] if ctrl else "-", step=step, stop_time=stop,
+                      fmu_dir=sy.workdir, out_dir=args.out, order=args.order,
+                      progress=not args.no_progress and sys.stderr.isatty(), connect=args.connect,
+                      instances=sy.instances, connections=sy.connections, run_name=args.ssp.stem)
+    (args.out / "metrics.json").write_text(json.dumps([res.as_json()], indent=2) + "\n")
+    print(_table([res]))
+    if res.status != "ok":
+        print(f"\n{res.scenario} {res.status}: {res.error}", file=sys.stderr)
+    print(f"\n{args.ssp} ({args.order}) in {res.wall_s:.1f} s wall time; {res.recording} and "
+          f"metrics.json in {args.out}/")
+    if res.status == "interrupted":
+        return 143 if stop_signal() == 15 else 130
+    return 1 if res.status == "failed" else 0
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
     if args.list:
         return _list()
+    if args.ssp is not None:
+        return _run_ssp(args)
+    if args.step is None:
+        args.step = 1e-3
     try:
         names = args.scenario or list(scn.DEFAULT_SCENARIOS)
         try:

@@ -12,11 +12,11 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from controller.reference import BUILTIN, FROM_INPUTS
-from cosim.master import CosimError, FmuInstance, Master
+from cosim.master import Connection, CosimError, FmuInstance, Master
 from cosim.metrics import METRIC_KEYS, compute_metrics
 from cosim.scenarios import Scenario
+from cosim.system import FMU_FILES, closed_loop  # noqa: F401 - FMU_FILES is used by run.py
 
-FMU_FILES = {"plant": "WmrPlant.fmu", "asmc": "AsmcController.fmu", "dosm": "DosmController.fmu"}
 _stop_requested = {"signal": None, "event": None}
 
 
@@ -78,28 +78,35 @@ def reference_path(trajectory: int, t0: float, t1: float, n: int = 2000) -> Opti
 def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: float,
             fmu_dir: Path, out_dir: Optional[Path], order: str = "gauss-seidel",
             keep_arrays: bool = False, progress: bool = False, block: int = 2000,
-            connect: Optional[str] = None) -> RunResult:
-    """Co-simulate scenario x controller; write <out>/<scenario>-<controller>.rrd if out_dir."""
+            connect: Optional[str] = None, instances: Optional[List[FmuInstance]] = None,
+            connections: Optional[List[Connection]] = None, run_name: Optional[str] = None) -> RunResult:
+    """Co-simulate scenario x controller; write <out>/<run_name>.rrd if out_dir.
+
+    ``instances``/``connections`` (e.g. from an SSP) replace the scenario's FMUs and the
+    connections by name; ``run_name`` defaults to <scenario>-<controller>.
+    """
     res = RunResult(scenario.name, controller, step, stop_time)
     ctrl_params = scenario.controller_params(controller)
     trajectory = int(ctrl_params.get("trajectory", 1))
-    instances = [FmuInstance("controller", Path(fmu_dir) / FMU_FILES[controller], ctrl_params),
-                 FmuInstance("plant", Path(fmu_dir) / FMU_FILES["plant"], dict(scenario.plant))]
     cols: Dict[str, List[np.ndarray]] = {}
     recorder = None
     bar = None
     t_wall = time.perf_counter()
     master = None
     try:
-        with Master(instances, step, order=order) as master:
+        if instances is None:
+            # the system description of cosim/system.py, also behind the SSP
+            instances, connections = closed_loop(controller, fmu_dir, dict(scenario.plant), ctrl_params)
+        with Master(instances, step, order=order, connections=connections) as master:
             master.initialize()
             names = [s.split(".", 1)[1] for s in master.signal_names]
             wanted = names if keep_arrays else ["e_x", "e_y", "tau_R", "tau_L"]
             idx = {n: names.index(n) for n in wanted}
             if out_dir is not None:
                 from cosim.recording import RunRecorder
-                path = Path(out_dir) / f"{scenario.name}-{controller}.rrd"
-                recorder = RunRecorder(path, recording_id=f"{scenario.name}-{controller}",
+                run_name = run_name or f"{scenario.name}-{controller}"
+                path = Path(out_dir) / f"{run_name}.rrd"
+                recorder = RunRecorder(path, recording_id=run_name,
                                        signal_names=names,
                                        reference_xy=reference_path(trajectory, 0.0, stop_time),
                                        title=f"{scenario.name} / {controller}", connect=connect)

@@ -306,6 +306,8 @@ def read_ssp(path: Path, workdir: Optional[Path] = None) -> SspSystem:
     """Read an .ssp: components (FMUs extracted into ``workdir`` or a temporary folder), the
     parameter values bound to them, connections, start/stop time and the OSP step."""
     path = Path(path)
+    if not path.is_file():
+        raise SspError(f"SSP file {path} does not exist")
     if not zipfile.is_zipfile(path):
         raise SspError(f"{path} is not an SSP (not a zip archive)")
     own = workdir is None

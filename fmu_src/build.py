@@ -173,6 +173,11 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     for name, path in build(args.out, args.only).items():
         print(f"{name}: {path}")
+    if not args.only:  # beside the FMU folder: build/WmrClosedLoop.ssp and build/cross-check/
+        from cosim.cross_check import write_cross_check
+        from cosim.ssp import write_ssp
+        print(f"SSP: {write_ssp(args.out)}")
+        print(f"cross-check: {Path(args.out).parent / 'cross-check'} ({', '.join(write_cross_check(args.out))})")
     return 0
 
 
