@@ -2,8 +2,12 @@
 
   python benchmarks/bench_cosim.py [--stop-time 40] [--steps 1e-3 1e-4] [--repeats 3]
 
-Repeats are interleaved (a, b, c, a, b, c, ...) so that the machine's noise hits all
-variants alike; medians and ratios come from one run.  libcosim (d) is not measured yet.
+Variants: (a) the closed loop in-process, (b) our master over the FMUs (Gauss-Seidel), (b')
+the same in Jacobi order, (c) (b) with Rerun recording, (d) libcosim (libcosimpy, Jacobi)
+running build/WmrClosedLoop.ssp: the same FMUs, connections and parameters.  Repeats are
+interleaved (a, b, c, d, a, b, ...) so that the machine's noise hits all variants alike;
+medians and ratios come from one run.  ``--long S`` also prints the peak resident memory
+of an S-second run with recording, in a fresh process.
 """
 from __future__ import annotations
 
@@ -46,14 +50,66 @@ def variant_c(stop, step, tmp):
     return time.perf_counter() - t
 
 
+def variant_bj(stop, step, _):
+    t = time.perf_counter()
+    r = run_one(load("paper-circle"), "asmc", step=step, stop_time=stop, fmu_dir=DEFAULT_OUT, out_dir=None,
+                order="jacobi")
+    assert r.status == "ok", r.error
+    return time.perf_counter() - t
+
+
+def variant_d(stop, step, _):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    log_output_level(CosimLogLevel.ERROR)
+    step_ns = int(round(step * 1e9))
+    t = time.perf_counter()
+    ex = CosimExecution.from_ssp_file(str(DEFAULT_OUT.parent / "WmrClosedLoop.ssp"), step_size=step_ns)
+    try:
+        assert ex.simulate_until(int(round(stop * 1e9))), ex.status()
+    finally:
+        ex.stop()
+        del ex
+    return time.perf_counter() - t
+
+
+_PEAK = """
+import resource, sys, pathlib, tempfile
+sys.path.insert(0, {root!r})
+from cosim.runner import run_one
+from cosim.scenarios import load
+with tempfile.TemporaryDirectory() as d:
+    r = run_one(load("paper-circle"), "asmc", step={step}, stop_time={stop},
+                fmu_dir=pathlib.Path({fmus!r}), out_dir=pathlib.Path(d))
+    assert r.status == "ok", r.error
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+"""
+
+
+def peak_memory_mb(stop: float, step: float) -> float:
+    import subprocess
+    code = _PEAK.format(root=str(ROOT), step=step, stop=stop, fmus=str(DEFAULT_OUT))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return float(out.stdout.split()[-1])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stop-time", type=float, default=40.0)
     ap.add_argument("--steps", type=float, nargs="+", default=[1e-3, 1e-4])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--long", type=float, default=0.0, help="also measure peak memory of a run this long (s)")
+    ap.add_argument("--no-libcosim", action="store_true")
     args = ap.parse_args(argv)
     ensure_fmus(DEFAULT_OUT, quiet=True)
-    variants = {"a in-process": variant_a, "b master": variant_b, "c master+rrd": variant_c}
+    variants = {"a in-process": variant_a, "b master": variant_b, "b' jacobi": variant_bj,
+                "c master+rrd": variant_c}
+    if not args.no_libcosim:
+        try:
+            import libcosimpy  # noqa: F401
+            variants["d libcosim"] = variant_d
+        except ImportError:
+            print("libcosimpy is not installed (pip install -e '.[test]'): skipping (d)")
     with tempfile.TemporaryDirectory() as tmp:
         for step in args.steps:
             n = round(args.stop_time / step)
@@ -65,8 +121,17 @@ def main(argv=None) -> int:
             print(f"case 1, {args.stop_time:g} s at step {step:g} s ({n} steps), median of {args.repeats}:")
             for k, v in med.items():
                 print(f"  {k:<14} {v:8.3f} s  {n / v:10.0f} steps/s")
-            print(f"  b/a = {med['b master'] / med['a in-process']:.2f}   "
-                  f"c/b = {med['c master+rrd'] / med['b master']:.2f}")
+            line = (f"  b/a = {med['b master'] / med['a in-process']:.2f}   "
+                    f"c/b = {med['c master+rrd'] / med['b master']:.2f}")
+            if "d libcosim" in med:
+                bj = med["b' jacobi"]
+                line += (f"   d/b = {med['d libcosim'] / med['b master']:.2f}   "
+                         f"d/b' = {med['d libcosim'] / bj:.2f}")
+            print(line)
+        if args.long:
+            for stop in (args.long / 10, args.long):
+                print(f"peak resident memory, {stop:g} s at {args.steps[0]:g} s with recording: "
+                      f"{peak_memory_mb(stop, args.steps[0]):.0f} MB")
     return 0
 
 
