@@ -114,13 +114,17 @@ def main(argv=None) -> int:
         for step in args.steps:
             n = round(args.stop_time / step)
             times = {k: [] for k in variants}
+            cpus = {k: [] for k in variants}
             for _ in range(args.repeats):
                 for k, f in variants.items():
+                    c0 = time.process_time()
                     times[k].append(f(args.stop_time, step, Path(tmp)))
+                    cpus[k].append(time.process_time() - c0)  # all threads of this process
             med = {k: statistics.median(v) for k, v in times.items()}
+            cmed = {k: statistics.median(v) for k, v in cpus.items()}
             print(f"case 1, {args.stop_time:g} s at step {step:g} s ({n} steps), median of {args.repeats}:")
             for k, v in med.items():
-                print(f"  {k:<14} {v:8.3f} s  {n / v:10.0f} steps/s")
+                print(f"  {k:<14} {v:8.3f} s wall {cmed[k]:8.3f} s CPU {n / v:10.0f} steps/s")
             line = (f"  b/a = {med['b master'] / med['a in-process']:.2f}   "
                     f"c/b = {med['c master+rrd'] / med['b master']:.2f}")
             if "d libcosim" in med:
@@ -128,6 +132,9 @@ def main(argv=None) -> int:
                 line += (f"   d/b = {med['d libcosim'] / med['b master']:.2f}   "
                          f"d/b' = {med['d libcosim'] / bj:.2f}")
             print(line)
+            print(f"  CPU-time ratios (robust on a shared machine): b/a = {cmed['b master'] / cmed['a in-process']:.2f}"
+                  f"   c/b = {cmed['c master+rrd'] / cmed['b master']:.2f}"
+                  + (f"   d/b = {cmed['d libcosim'] / cmed['b master']:.2f}" if "d libcosim" in cmed else ""))
         if args.long:
             for stop in (args.long / 10, args.long):
                 print(f"peak resident memory, {stop:g} s at {args.steps[0]:g} s with recording: "
