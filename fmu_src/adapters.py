@@ -112,7 +112,9 @@ class ModelAdapter(Fmi2Slave):
 
     # --- logging and guards -------------------------------------------------------
     def _error(self, msg: str) -> None:
-        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
+        # pythonfmu's wrapper hands the text on as a printf format: a '%' from the host's
+        # instance name or a value would make the logger read arguments that do not exist
+        self.log(f"{self.instance_name}: {msg}".replace("%", "%%"), Fmi2Status.error)
 
     def _set_param(self, name: str, value) -> None:
         if self._phase not in (INSTANTIATED, INITIALIZATION):
@@ -221,6 +223,13 @@ class ModelAdapter(Fmi2Slave):
     # --- lifecycle ----------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         try:
+            if self._phase != INSTANTIATED:
+                self._error(f"setupExperiment called in {_PHASE_NAMES[self._phase]}: ignored "
+                            "(FMI 2.0 allows it only before enterInitializationMode)")
+                return
+            if not math.isfinite(start_time):
+                self._error(f"setupExperiment: start time {start_time!r} s is not finite")
+                return
             self._t = float(start_time)
         except Exception as exc:  # noqa: BLE001
             self._error(f"setupExperiment failed: {exc!r}")
@@ -271,7 +280,7 @@ class ModelAdapter(Fmi2Slave):
             if not (step_size > 0.0) or not math.isfinite(step_size):
                 self._error(f"doStep at t = {current_time!r} s: step size {step_size!r} must be > 0")
                 return False
-            if abs(current_time - self._t) > 1e-9 * max(1.0, abs(self._t)):
+            if not math.isfinite(current_time) or abs(current_time - self._t) > 1e-9 * max(1.0, abs(self._t)):
                 self._error(f"doStep at t = {current_time!r} s: the expected communication point "
                             f"is {self._t!r} s")
                 return False
@@ -312,7 +321,6 @@ class ModelAdapter(Fmi2Slave):
                 return
             self._par = dict(state["par"])
             self._u = [float(v) for v in state["u"]]
-            self._y = [float(v) for v in state["y"]]
             self._t = float(state["t"])
             self._phase = int(state["phase"])
             if self._phase == RUNNING:
@@ -322,6 +330,8 @@ class ModelAdapter(Fmi2Slave):
                     self._phase = FAILED
                     return
                 self._set_model_state(state["model"])
+            # last: building the model above resets the outputs
+            self._y = [float(v) for v in state["y"]]
         except Exception as exc:  # noqa: BLE001
             self._error(f"setFMUstate failed: {exc!r}")
             self._phase = FAILED
@@ -347,6 +357,12 @@ class ModelAdapter(Fmi2Slave):
     def _set_model_state(self, st) -> None:
         raise NotImplementedError
 
+    def _start_value(self, name: str, written: str) -> float:
+        """The exact start value of a variable (the XML text pythonfmu wrote is rounded)."""
+        if name in self._par:
+            return float(self._par[name])
+        return float(written)
+
     # --- modelDescription.xml: units, ranges and InitialUnknowns --------------------
     def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
         root = super().to_xml(model_options)
@@ -360,6 +376,9 @@ class ModelAdapter(Fmi2Slave):
             if real is not None and unit in UNITS:
                 real.set("unit", unit)
                 used.add(unit)
+            if real is not None and real.get("start") is not None:
+                # pythonfmu writes %.16g, which does not round-trip every double (pi/2)
+                real.set("start", repr(float(self._start_value(name, real.get("start")))))
             if typed is not None and meta:
                 lo, hi = _closed_bounds(meta)
                 if lo is not None:
@@ -396,7 +415,7 @@ def _closed_bounds(meta) -> Tuple:
 
 
 def _fmt(v, integer: bool) -> str:
-    return str(int(v)) if integer else f"{float(v):.16g}"
+    return str(int(v)) if integer else repr(float(v))
 
 
 def _named(names: Sequence[str], units: Sequence[str], docs: Sequence[str]) -> Tuple:

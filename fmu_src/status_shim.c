@@ -58,6 +58,7 @@ typedef struct {
 } Shim;
 
 static void *lib = NULL;
+static int live = 0; /* instances not yet freed */
 
 static void *inner_symbol(const char *name) {
     if (!lib) {
@@ -153,6 +154,7 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
         free(s);
         return NULL;
     }
+    live++;
     return s;
 }
 
@@ -165,6 +167,15 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
         if (f) f(s->inner);
     }
     free(s);
+    if (--live == 0) {
+        /* pythonfmu 0.7 releases its shared Python state from a library destructor that
+           can run after the state's own static destructor (a use after free at process
+           exit, seen as 1 abort in 10). Releasing it when the last instance goes makes
+           the exit-time destructor a no-op; the next fmi2Instantiate creates it again. */
+        typedef void (*fin_t)(void);
+        fin_t fin = (fin_t)inner_symbol("finalizePythonInterpreter");
+        if (fin) fin();
+    }
 }
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
