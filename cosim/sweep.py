@@ -84,6 +84,11 @@ from cosim.master import ORDERS, CosimError, FmuInstance, Master  # noqa: E402
 from cosim.metrics import METRIC_KEYS, compute_metrics  # noqa: E402
 from cosim.runner import FMU_FILES  # noqa: E402
 
+try:
+    from distributed import WorkerPlugin as _WorkerPlugin
+except ImportError:  # --workers 1 needs no dask
+    _WorkerPlugin = object
+
 CONTROLLER_NAMES = ("asmc", "dosm")
 TABLES = ("plant", "controller", "asmc", "dosm")
 DISTRIBUTIONS = {
@@ -488,8 +493,10 @@ def _close_all() -> None:
             except Exception:  # noqa: BLE001 - process exit
                 pass
         cache.clear()
-    for d in _fmu_root.values():
-        shutil.rmtree(d, ignore_errors=True)
+    with _files_lock:
+        for d in _fmu_root.values():
+            shutil.rmtree(d, ignore_errors=True)
+        _fmu_root.clear()
 
 
 _all_caches: List[dict] = []
@@ -504,21 +511,58 @@ def _cache() -> dict:
     return c
 
 
-def _fmu_path(fmus: dict, key: str) -> Path:
-    """The FMU file on this machine: the given path, or the shipped bytes written once per process."""
-    info = fmus[key]
-    if info.get("data") is None:
-        return Path(info["path"])
+def _store_fmu(digest: str, filename: str, data: bytes) -> Path:
+    """Write shipped FMU bytes once per process, under a folder named by their digest."""
     with _files_lock:
         root = _fmu_root.get("dir")
         if root is None:
             root = _fmu_root["dir"] = Path(tempfile.mkdtemp(prefix="wmr_sweep_fmus_"))
-        p = root / info["digest"] / FMU_FILES[key]
+        p = root / digest / filename
         if not p.is_file():
             p.parent.mkdir(parents=True, exist_ok=True)
             tmp = p.with_suffix(".part")
-            tmp.write_bytes(info["data"])
+            tmp.write_bytes(data)
             tmp.replace(p)
+        return p
+
+
+class ShipFmus(_WorkerPlugin):
+    """Dask worker plugin: puts the study's FMU files on every worker, restarted ones too.
+
+    So workers need no shared file system, only this project installed.  Workers of the
+    embedded cluster (``embedded``) also ignore SIGINT: a Ctrl-C in the terminal reaches
+    the whole process group, and the client, not each worker, winds the study down.
+    """
+
+    def __init__(self, fmus: dict, embedded: bool = False):
+        self.files = {k: (v["digest"], FMU_FILES[k], Path(v["path"]).read_bytes()) for k, v in fmus.items()}
+        self.embedded = embedded
+
+    def setup(self, worker=None):
+        if self.embedded and threading.current_thread() is threading.main_thread():
+            import signal
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for digest, filename, data in self.files.values():
+            _store_fmu(digest, filename, data)
+
+    def teardown(self, worker=None):
+        # the study is over (plugin unregistered) or the worker closes: on the embedded
+        # cluster, which runs only this study, free the FMUs and remove the extracted and
+        # shipped files (a killed worker leaves its files in the temporary folder). On a
+        # shared cluster another study may be using the same cached Masters right now.
+        if self.embedded:
+            _close_all()
+
+
+def _fmu_path(fmus: dict, key: str) -> Path:
+    """The FMU file on this machine: the given path, or the copy ShipFmus wrote."""
+    info = fmus[key]
+    if not info.get("shipped"):
+        return Path(info["path"])
+    root = _fmu_root.get("dir")
+    p = root / info["digest"] / FMU_FILES[key] if root is not None else None
+    if p is None or not p.is_file():
+        raise OSError(f"FMU {FMU_FILES[key]} ({info['digest']}) was not shipped to this worker")
     return p
 
 
@@ -577,7 +621,7 @@ def run_case(job: dict, fmus: dict, case: dict, should_stop: Optional[Callable[[
             cols.append((times.copy(), rows[:, idx].copy()))
 
         stop = job["stop_time"]
-        row["steps"] = master.run(stop, on_block=on_block, block=500, should_stop=should_stop)
+        row["steps"] = master.run(stop, on_block=on_block, block=2000, should_stop=should_stop)
         row["simulated_s"] = master.time
         n_total = int(round(stop / job["step"]))
         if row["steps"] < n_total:
@@ -736,7 +780,7 @@ def format_summary(summary: List[dict], markdown: bool = False) -> str:
                 cells[0] = ""
             else:
                 prev = cells[0]
-            lines.append("| " + " | ".join(cells) + " |")
+            lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
         return "\n".join(lines)
     widths = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
     out = ["  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i]) for i, c in enumerate(head)),
@@ -779,25 +823,38 @@ def run_inprocess(job, fmus, batches, on_rows, should_stop) -> None:
             return
 
 
-def run_dask(client, job, fmus, batches, on_rows, should_stop, note) -> None:
+def run_dask(client, job, fmus, batches, on_rows, should_stop, note, embedded: bool = False) -> None:
     """Batches as dask tasks; a batch whose worker died is split, and its cases retried.
 
     Phase 1 runs the batches; the cases of a batch lost with its worker (KilledWorker) are
     retried one per task (phase 2), and those lost again run alone on the cluster, one at a
     time (phase 3), where a death can only be that case's own doing: it is recorded failed.
     """
+    import uuid
+    plugin = f"wmr-sweep-fmus-{uuid.uuid4().hex[:12]}"   # one per study run: unregistered at its end
+    client.register_plugin(ShipFmus(fmus, embedded=embedded), name=plugin)
+    fmus = {k: {"path": v["path"], "digest": v["digest"], "shipped": True} for k, v in fmus.items()}
+    try:
+        _run_phases(client, job, fmus, batches, on_rows, should_stop, note)
+    finally:
+        try:
+            client.unregister_worker_plugin(plugin)
+        except Exception:  # noqa: BLE001 - the cluster may be gone already
+            pass
+
+
+def _run_phases(client, job, fmus, batches, on_rows, should_stop, note) -> None:
     from distributed import KilledWorker, as_completed
-    fmus_f = client.scatter([fmus], broadcast=True)[0]
     work = list(batches)
     for phase in (1, 2, 3):
         if not work:
             return
         suspects: List[dict] = []
         if phase < 3:
-            futures = {client.submit(run_batch, job, fmus_f, b, pure=False): b for b in work}
+            futures = {client.submit(run_batch, job, fmus, b, pure=False): b for b in work}
             pending = [futures]
         else:
-            pending = [{client.submit(run_batch, job, fmus_f, b, pure=False): b} for b in work]
+            pending = [{client.submit(run_batch, job, fmus, b, pure=False): b} for b in work]
         for group in pending:
             ac = as_completed(list(group))
             while not ac.is_empty():
@@ -821,8 +878,12 @@ def run_dask(client, job, fmus, batches, on_rows, should_stop, note) -> None:
                         rows = [_failed_row(c, "the worker process died while running this case alone "
                                                f"on the cluster (a crash in an FMU or in Python): {exc}")
                                 for c in batch]
-                    except Exception as exc:  # noqa: BLE001 - the task itself failed
-                        rows = [_failed_row(c, f"task failed: {type(exc).__name__}: {exc}") for c in batch]
+                    except Exception as exc:  # noqa: BLE001
+                        # run_case catches everything a case can raise: this is the cluster
+                        # (lost scheduler, cancelled task), so stop; --resume runs these again
+                        client.cancel(list(group))
+                        raise RuntimeError(f"the dask task of cases {batch[0]['case']}..{batch[-1]['case']} "
+                                           f"failed: {type(exc).__name__}: {exc}") from None
                     on_rows(rows)
         work = [[c] for c in suspects]
 
@@ -835,8 +896,11 @@ def _start_local_cluster(n: int):
     # the embedded scheduler gives up on a task at the first worker death (default 3):
     # run_dask retries the batch's cases itself, in smaller tasks
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        # loopback only; no dashboard, and the scheduler's HTTP routes on a free port, not 8787
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, worker_dashboard_address=None,
+                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                               silence_logs=logging.CRITICAL)
         client = Client(cluster)
     return cluster, client
 
@@ -844,7 +908,7 @@ def _start_local_cluster(n: int):
 def _connect(address: str, timeout: float = 30.0):
     from distributed import Client
     try:
-        client = Client(address, timeout=timeout)
+        client = Client(address, timeout=min(timeout, 10.0))
     except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError from dask
         raise UsageError(f"--scheduler {address}: cannot connect ({type(exc).__name__}: {exc}); start one "
                          f"with 'dask scheduler' and 'dask worker {address} --nthreads 1'") from None
@@ -913,7 +977,7 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _fmus_for(fmu_dir: Optional[Path], controllers: Sequence[str], ship: bool) -> dict:
+def _fmus_for(fmu_dir: Optional[Path], controllers: Sequence[str]) -> dict:
     if fmu_dir is None:
         from fmu_src.build import DEFAULT_OUT, ensure_fmus
         ensure_fmus(DEFAULT_OUT)
@@ -924,8 +988,7 @@ def _fmus_for(fmu_dir: Optional[Path], controllers: Sequence[str], ship: bool) -
         if not path.is_file():
             raise UsageError(f"FMU {path} is missing; build the FMUs with python fmu_src/build.py "
                              f"--out {fmu_dir} or leave out --fmu-dir")
-        out[key] = {"path": str(path.resolve()), "digest": _fmu_digest(path),
-                    "data": path.read_bytes() if ship else None}
+        out[key] = {"path": str(path.resolve()), "digest": _fmu_digest(path)}
     return out
 
 
@@ -955,7 +1018,7 @@ def run_main(argv: Sequence[str]) -> int:
             raise UsageError(f"output folder {out} cannot be written ({probe} is not writable)")
         n_workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
         use_dask = bool(args.scheduler) or n_workers > 1
-        fmus = _fmus_for(args.fmu_dir, study.controllers, ship=use_dask)
+        fmus = _fmus_for(args.fmu_dir, study.controllers)
         info = study_info(study, fmus)
         if args.resume and (out / STUDY_FILE).exists():
             old = json.loads((out / STUDY_FILE).read_text())
@@ -963,6 +1026,7 @@ def run_main(argv: Sequence[str]) -> int:
                 what = "the FMUs" if old.get("fmus") != info["fmus"] else "the study (its cases)"
                 raise UsageError(f"{out} holds another study than {args.spec}: {what} changed since it "
                                  f"started. Start it afresh in another --out")
+        client = _connect(args.scheduler) if args.scheduler else None   # before anything is written
     except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -976,18 +1040,15 @@ def run_main(argv: Sequence[str]) -> int:
     writer = PartWriter(out, schema)
     steps = int(round(study.stop_time / study.step))
 
+    import signal
+    old_handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
     install_signal_handlers()
-    client = cluster = None
+    cluster = None
     t0 = time.perf_counter()
     error = None
     try:
         if use_dask and todo:
-            if args.scheduler:
-                try:
-                    client = _connect(args.scheduler)
-                except UsageError as exc:
-                    print(f"error: {exc}", file=sys.stderr)
-                    return 2
+            if client is not None:
                 winfo = client.scheduler_info(n_workers=-1)["workers"] if _accepts_n_workers(client) \
                     else client.scheduler_info()["workers"]
                 n_workers = sum(w.get("nthreads", 1) for w in winfo.values())
@@ -1002,12 +1063,15 @@ def run_main(argv: Sequence[str]) -> int:
                 where = f"an embedded dask LocalCluster of {n_workers} processes"
         else:
             where = "this process (no dask)"
+        t_ready = time.perf_counter()
+        if use_dask and todo:
+            where += f", up in {t_ready - t0:.1f} s"
         bsize = batch_size(len(todo), n_workers if use_dask else 1, steps, args.batch)
         batches = [todo[i:i + bsize] for i in range(0, len(todo), bsize)]
         grid_n = study.n_points // study.samples
         print(f"study {study.name}: {len(study.cases)} cases ({grid_n} grid point(s) x {study.samples} "
               f"sample(s) x {len(study.controllers)} controller(s)), {study.stop_time:g} s at "
-              f"{study.step:g} s; {len(done)} done before, {len(todo)} to run on {where}"
+              f"{study.step:g} s; {len(study.cases) - len(todo)} done before, {len(todo)} to run on {where}"
               f"{f', {len(batches)} batches of up to {bsize}' if todo else ''}", file=sys.stderr)
 
         from tqdm import tqdm
@@ -1039,7 +1103,8 @@ def run_main(argv: Sequence[str]) -> int:
         try:
             if use_dask:
                 if batches:
-                    run_dask(client, job, fmus, batches, on_rows, should_stop, note)
+                    run_dask(client, job, fmus, batches, on_rows, should_stop, note,
+                             embedded=cluster is not None)
             else:
                 run_inprocess(job, fmus, batches, on_rows, should_stop)
         except Exception as exc:  # noqa: BLE001 - lost scheduler and the like: keep what is done
@@ -1047,6 +1112,7 @@ def run_main(argv: Sequence[str]) -> int:
                 raise
             error = f"{type(exc).__name__}: {exc}"
         finally:
+            t_done = time.perf_counter()
             bar.close()
     finally:
         if client is not None:
@@ -1059,7 +1125,9 @@ def run_main(argv: Sequence[str]) -> int:
                 cluster.close()
             except Exception:  # noqa: BLE001
                 pass
-    wall = time.perf_counter() - t0
+        for s, h in old_handlers.items():
+            signal.signal(s, h)
+    wall = t_done - t_ready
 
     rows = [r for r in done.values() if r["status"] != "interrupted"]
     path = write_results(out, rows, schema)
@@ -1078,7 +1146,7 @@ def run_main(argv: Sequence[str]) -> int:
               file=sys.stderr)
         return 1
     sig = stop_signal()
-    if sig is not None:
+    if sig is not None and missing:
         print(f"interrupted: {missing} case(s) left; run again with --resume to finish them", file=sys.stderr)
         return 143 if sig == 15 else 130
     if missing:
@@ -1122,7 +1190,7 @@ def replay_main(argv: Sequence[str]) -> int:
         if not 0 <= args.case < len(cases):
             raise UsageError(f"case {args.case} is not in the study: it has cases 0 to {len(cases) - 1}")
         case = cases[args.case]
-        fmus = _fmus_for(args.fmu_dir, [case["controller"]], ship=False)
+        fmus = _fmus_for(args.fmu_dir, [case["controller"]])
     except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -1141,7 +1209,7 @@ def replay_main(argv: Sequence[str]) -> int:
                   fmu_dir=Path(fmus[kind]["path"]).parent, out_dir=out, order=info["order"],
                   progress=not args.no_progress and sys.stderr.isatty(), connect=args.connect)
     old = {r["case"]: r for r in read_results(args.dir)}.get(case["case"])
-    what = ", ".join(f"{k} = {v:.6g}" for k, v in case["params"].items() if v is not None)
+    what = ", ".join(f"{k} = {v:.6g}" for k, v in {**case["factors"], **case["params"]}.items() if v is not None)
     print(f"case {case['case']}: {kind}, {what or 'base scenario'}; seed {case['seed']}")
     print(f"{'metric':<40}{'replay':>14}{'study':>14}")
     same = True
@@ -1157,7 +1225,8 @@ def replay_main(argv: Sequence[str]) -> int:
     if old is not None:
         print("the metrics equal the study's row exactly" if same and res.status == old["status"]
               else "the metrics differ from the study's row")
-    print(f"recording: {res.recording}")
+    if res.recording:
+        print(f"recording: {out / res.recording if not Path(res.recording).is_absolute() else res.recording}")
     return 0 if res.status == "ok" else 1
 
 

@@ -1,0 +1,122 @@
+"""Throughput of cosim/sweep.py: cases per second in one process, and on 1 and 2 dask workers.
+
+  python benchmarks/bench_sweep.py [--cases 24] [--stop-time 5] [--short-cases 200] [--short-stop-time 0.2]
+
+Every variant runs the same cases (paper-circle, ASMC and DOSM alternating, plant mass
+drawn in +-30 %) through the sweep's own engines: in this process (``--workers 1``), and
+an embedded LocalCluster of 1 and 2 worker processes.  The cluster's start-up is timed
+apart; the rate counts from the first task to the last result, so it includes each
+worker's first FMU load.  A second block runs short cases to show what batching buys:
+one case per task against the default batches.  Variants are interleaved over --repeats
+rounds (a, b, c, a, b, c, ...) so that other load on the machine hits them alike; the
+table gives the median and the best rate.  Not a test: figures depend on the machine.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from cosim import sweep  # noqa: E402
+
+SPEC = """
+scenario = "paper-circle"
+controllers = ["asmc", "dosm"]
+stop_time = {stop}
+step = {step}
+seed = 1
+samples = {samples}
+[random.mass]
+targets = ["plant.m_G"]
+scale = true
+dist = "uniform"
+low = 0.7
+high = 1.3
+"""
+
+
+def study(tmp: Path, stop: float, step: float, cases: int):
+    p = tmp / f"bench-{stop}.toml"
+    p.write_text(SPEC.format(stop=stop, step=step, samples=max(1, cases // 2)))
+    return sweep.load_study(p)
+
+
+def measure(st, fmus, workers: int, batch):
+    """(start-up s, run s, cases) for one engine; workers 0 = in this process."""
+    job = {"step": st.step, "stop_time": st.stop_time, "order": st.order}
+    rows = []
+    steps = int(round(st.stop_time / st.step))
+    bsize = sweep.batch_size(len(st.cases), max(workers, 1), steps, batch)
+    batches = [st.cases[i:i + bsize] for i in range(0, len(st.cases), bsize)]
+    t0 = time.perf_counter()
+    cluster = client = None
+    try:
+        if workers:
+            cluster, client = sweep._start_local_cluster(workers)
+        t1 = time.perf_counter()
+        if workers:
+            sweep.run_dask(client, job, fmus, batches, rows.extend, lambda: False, lambda m: None, embedded=True)
+        else:
+            sweep.run_inprocess(job, fmus, batches, rows.extend, lambda: False)
+        t2 = time.perf_counter()
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    bad = [r for r in rows if r["status"] != "ok"]
+    assert len(rows) == len(st.cases) and not bad, bad[:1]
+    return t1 - t0, t2 - t1, len(rows), bsize
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=24, help="cases per variant (default 24)")
+    ap.add_argument("--stop-time", type=float, default=5.0, help="simulated s per case (default 5)")
+    ap.add_argument("--short-stop-time", type=float, default=0.2,
+                    help="simulated s per case of the batching block (default 0.2; 0 skips it)")
+    ap.add_argument("--short-cases", type=int, default=200, help="cases of the batching block (default 200)")
+    ap.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 1e-3)")
+    ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds (default 3)")
+    args = ap.parse_args()
+    fmus = sweep._fmus_for(None, sweep.CONTROLLER_NAMES)
+    print(f"{os.cpu_count()} cores; load average before: {os.getloadavg()[0]:.2f}")
+    with tempfile.TemporaryDirectory() as tmp:
+        blocks = [(args.stop_time, [("in-process (--workers 1)", 0, None),
+                                    ("LocalCluster, 1 worker", 1, None),
+                                    ("LocalCluster, 2 workers", 2, None)])]
+        if args.short_stop_time > 0:
+            blocks.append((args.short_stop_time, [("LocalCluster, 2 workers, 1 case per task", 2, 1),
+                                                  ("LocalCluster, 2 workers, default batches", 2, None),
+                                                  ("in-process (--workers 1)", 0, None)]))
+        for k, (stop, variants) in enumerate(blocks):
+            st = study(Path(tmp), stop, args.step, args.cases if k == 0 else args.short_cases)
+            n_steps = int(round(stop / args.step))
+            print(f"\n{len(st.cases)} cases of {stop:g} s at {args.step:g} s ({n_steps} steps each)")
+            print(f"{'variant':<44}{'batch':>6}{'start s':>9}{'run s':>8}{'cases/s':>9}{'best':>8}{'x':>7}")
+            res = {name: [] for name, _, _ in variants}
+            for _ in range(args.repeats):
+                for name, workers, batch in variants:
+                    res[name].append(measure(st, fmus, workers, batch))
+            base = None
+            for name, _, _ in variants:
+                ups = [r[0] for r in res[name]]
+                runs = [r[1] for r in res[name]]
+                n, bsize = res[name][0][2], res[name][0][3]
+                rate = n / statistics.median(runs)
+                base = base or rate
+                print(f"{name:<44}{bsize:>6}{statistics.median(ups):>9.2f}{statistics.median(runs):>8.2f}"
+                      f"{rate:>9.2f}{n / min(runs):>8.2f}{rate / base:>7.2f}")
+    print(f"\nload average after: {os.getloadavg()[0]:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
