@@ -215,18 +215,22 @@ class Master:
             except Exception as exc:  # noqa: BLE001
                 self._fail(u, "fmi2Instantiate", "error", detail=str(exc))
             u.instantiated = True
-            c = u.slave.component
-            self._call(u, "fmi2SetupExperiment", c, 0, 0.0, self.start, 0, 0.0)
-            self._call(u, "fmi2EnterInitializationMode", c)
-            self._set_parameters(u)
-            self._call(u, "fmi2ExitInitializationMode", c)
-            u.initialized = True
-            self._check_log_errors(u, "fmi2ExitInitializationMode", self.start)
+            self._initialize_unit(u)
         self._wire()
 
+    def _initialize_unit(self, u: _Unit) -> None:
+        """setupExperiment, the parameters, and initialization mode of one instance."""
+        c = u.slave.component
+        self._call(u, "fmi2SetupExperiment", c, 0, 0.0, self.start, 0, 0.0)
+        self._call(u, "fmi2EnterInitializationMode", c)
+        self._set_parameters(u)
+        self._call(u, "fmi2ExitInitializationMode", c)
+        u.initialized = True
+        self._check_log_errors(u, "fmi2ExitInitializationMode", self.start)
+
     def _check_log_errors(self, u: _Unit, call: str, t) -> None:
-        # pythonfmu's wrapper cannot return fmi2Error from initialization, so an error the
-        # FMU logged there is treated as the error it is
+        # an FMU built without the status shim cannot return fmi2Error from initialization,
+        # so an error it logged there is treated as the error it is
         errs = [m for m in u.logger.messages if m.startswith("[error]") or m.startswith("[fatal]")]
         if errs:
             self._fail(u, call, "error", t)
@@ -303,13 +307,7 @@ class Master:
             del u.logger.messages[:]
             self._call(u, "fmi2Reset", u.slave.component)
             u.initialized = False
-            c = u.slave.component
-            self._call(u, "fmi2SetupExperiment", c, 0, 0.0, self.start, 0, 0.0)
-            self._call(u, "fmi2EnterInitializationMode", c)
-            self._set_parameters(u)
-            self._call(u, "fmi2ExitInitializationMode", c)
-            u.initialized = True
-            self._check_log_errors(u, "fmi2ExitInitializationMode", self.start)
+            self._initialize_unit(u)
         for u in self.units.values():
             self._get_outputs(u, self.start)
         self.k = 0

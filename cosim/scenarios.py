@@ -81,6 +81,22 @@ def check_params(where: str, table: str, values: Dict) -> Dict:
     return dict(values)
 
 
+def read_toml(path: Path, allowed_keys, error=ScenarioError) -> Dict:
+    """Parse a TOML file whose top-level keys must be in allowed_keys; raise ``error``
+    naming the file (and line, for syntax errors) and the closest allowed key."""
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: cannot be read: {exc}") from None
+    for key in data:
+        if key not in allowed_keys:
+            raise error(f"{path}: unknown key {key!r}{_suggest(key, allowed_keys)}; "
+                        f"allowed: {', '.join(sorted(allowed_keys))}")
+    return data
+
+
 def load(name_or_path: str) -> Scenario:
     """Load a built-in scenario by name, or a scenario file by path."""
     p = Path(name_or_path)
@@ -93,17 +109,8 @@ def load(name_or_path: str) -> Scenario:
         if not path.is_file():
             raise ScenarioError(f"unknown scenario {name_or_path!r}{_suggest(name_or_path, available())}; "
                                 f"built-in scenarios: {', '.join(available())}; or give a .toml file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot be read: {exc}") from None
+    data = read_toml(path, _TOP_KEYS)
     where = str(path)
-    for key in data:
-        if key not in _TOP_KEYS:
-            raise ScenarioError(f"{where}: unknown key {key!r}{_suggest(key, _TOP_KEYS)}; "
-                                f"allowed: {', '.join(sorted(_TOP_KEYS))}")
     sc = Scenario(name=path.stem, path=path, description=str(data.get("description", "")))
     if "stop_time" in data:
         sc.stop_time = _positive(where, "stop_time", data["stop_time"])

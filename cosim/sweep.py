@@ -68,7 +68,6 @@ import sys
 import tempfile
 import threading
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
@@ -319,17 +318,8 @@ def load_study(path: Path) -> Study:
     path = Path(path)
     if not path.is_file():
         raise UsageError(f"study file {path} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise UsageError(f"{path}: not valid TOML: {exc}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{path}: cannot be read: {exc}") from None
+    data = scn.read_toml(path, SPEC_KEYS, error=UsageError)
     w = str(path)
-    for key in data:
-        if key not in SPEC_KEYS:
-            raise UsageError(f"{w}: unknown key {key!r}{scn._suggest(key, SPEC_KEYS)}; allowed: "
-                             f"{', '.join(SPEC_KEYS)}")
     if "scenario" not in data:
         raise UsageError(f"{w}: scenario = \"NAME\" (or a .toml path) is required")
     sc = _resolve_scenario(path, data["scenario"])
@@ -771,29 +761,30 @@ def format_summary(summary: List[dict], markdown: bool = False) -> str:
         g = ", ".join(f"{k}={_fmt_group(v)}" for k, v in s["group"].items())
         rows.append(["failures (not ok)", (g + " " if g else "") + s["controller"],
                      str(s["cases"]), f"{s['failures']} of {s['cases']}", "", "", ""])
+    shown = _blank_repeats(rows)
     if markdown:
         lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] * 2 + ["---:"] * 5) + "|"]
-        prev = None
-        for r in rows:
-            cells = list(r)
-            if cells[0] == prev:
-                cells[0] = ""
-            else:
-                prev = cells[0]
-            lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+        lines += ["| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |" for cells in shown]
         return "\n".join(lines)
     widths = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
     out = ["  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i]) for i, c in enumerate(head)),
            "  ".join("-" * w for w in widths)]
-    prev = None
+    out += ["  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i]) for i, c in enumerate(cells))
+            for cells in shown]
+    return "\n".join(out)
+
+
+def _blank_repeats(rows):
+    """The rows with a first cell equal to the row above's left blank, for reading."""
+    out, prev = [], None
     for r in rows:
         cells = list(r)
         if cells[0] == prev:
             cells[0] = ""
         else:
             prev = cells[0]
-        out.append("  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i]) for i, c in enumerate(cells)))
-    return "\n".join(out)
+        out.append(cells)
+    return out
 
 
 def _fmt_group(v) -> str:

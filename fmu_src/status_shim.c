@@ -186,41 +186,19 @@ EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2R
     GUARD(c) FORWARD(fmi2SetupExperiment, (fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real),
                      tolDef, tol, start, stopDef, stop)
 }
-EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
-    GUARD(c)
-    typedef fmi2Status (*g_t)(fmi2Component);
-    static g_t f = NULL;
-    if (!f) f = (g_t)inner_symbol("fmi2EnterInitializationMode");
-    return f ? finish(s, f(s->inner)) : fmi2Error;
-}
-EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
-    GUARD(c)
-    typedef fmi2Status (*g_t)(fmi2Component);
-    static g_t f = NULL;
-    if (!f) f = (g_t)inner_symbol("fmi2ExitInitializationMode");
-    return f ? finish(s, f(s->inner)) : fmi2Error;
-}
-EXPORT fmi2Status fmi2Terminate(fmi2Component c) {
-    GUARD(c)
-    typedef fmi2Status (*g_t)(fmi2Component);
-    static g_t f = NULL;
-    if (!f) f = (g_t)inner_symbol("fmi2Terminate");
-    return f ? finish(s, f(s->inner)) : fmi2Error;
-}
-EXPORT fmi2Status fmi2Reset(fmi2Component c) {
-    GUARD(c)
-    typedef fmi2Status (*g_t)(fmi2Component);
-    static g_t f = NULL;
-    if (!f) f = (g_t)inner_symbol("fmi2Reset");
-    return f ? finish(s, f(s->inner)) : fmi2Error;
-}
-EXPORT fmi2Status fmi2CancelStep(fmi2Component c) {
-    GUARD(c)
-    typedef fmi2Status (*g_t)(fmi2Component);
-    static g_t f = NULL;
-    if (!f) f = (g_t)inner_symbol("fmi2CancelStep");
-    return f ? finish(s, f(s->inner)) : fmi2Error;
-}
+#define NOARGS(fname)                                              \
+    EXPORT fmi2Status fname(fmi2Component c) {                     \
+        GUARD(c)                                                   \
+        typedef fmi2Status (*g_t)(fmi2Component);                  \
+        static g_t f = NULL;                                       \
+        if (!f) f = (g_t)inner_symbol(#fname);                     \
+        return f ? finish(s, f(s->inner)) : fmi2Error;             \
+    }
+NOARGS(fmi2EnterInitializationMode)
+NOARGS(fmi2ExitInitializationMode)
+NOARGS(fmi2Terminate)
+NOARGS(fmi2Reset)
+NOARGS(fmi2CancelStep)
 
 #define GETSET(fname, T)                                                                      \
     EXPORT fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t n, T v[]) { \
