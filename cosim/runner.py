@@ -77,7 +77,7 @@ def reference_path(trajectory: int, t0: float, t1: float, n: int = 2000) -> Opti
 
 def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: float,
             fmu_dir: Path, out_dir: Optional[Path], order: str = "gauss-seidel",
-            keep_arrays: bool = False, progress: bool = False, block: int = 2000,
+            keep_arrays: bool = False, progress: bool = False, block: int = 8000,
             connect: Optional[str] = None, instances: Optional[List[FmuInstance]] = None,
             connections: Optional[List[Connection]] = None, run_name: Optional[str] = None) -> RunResult:
     """Co-simulate scenario x controller; write <out>/<run_name>.rrd if out_dir.
