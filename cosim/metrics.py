@@ -71,3 +71,13 @@ def compute_metrics(t: np.ndarray, e_x: np.ndarray, e_y: np.ndarray, tau_R: np.n
         # the window in which the slips (28) start: the paper's "torque when disturbances act"
         "peak_torque_2_to_4s_Nm": _max_after(t[t < 4.0], abs_tau[t < 4.0], 2.0),
     }
+
+
+def run_metrics(t, e_x, e_y, tau_R, tau_L, step: float) -> Dict[str, Optional[float]]:
+    """Every metric key, as a float or None: None where a metric does not exist, and all
+    None when the signals are not finite (a diverged run has no meaningful figures)."""
+    out: Dict[str, Optional[float]] = dict.fromkeys(METRIC_KEYS)
+    if len(t) and all(np.all(np.isfinite(x)) for x in (e_x, e_y, tau_R, tau_L)):
+        for k, v in compute_metrics(t, e_x, e_y, tau_R, tau_L, step).items():
+            out[k] = None if v is None or not math.isfinite(v) else float(v)
+    return out

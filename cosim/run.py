@@ -15,12 +15,11 @@ import argparse
 import json
 import math
 import os
-import shutil
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import List, Optional, Sequence
 
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
@@ -28,7 +27,6 @@ if str(ROOT) not in sys.path:
 
 from cosim import scenarios as scn  # noqa: E402
 from cosim.master import ORDERS  # noqa: E402
-from cosim.metrics import METRIC_KEYS  # noqa: E402
 from cosim.runner import RunResult, install_signal_handlers, run_one, stop_signal  # noqa: E402
 
 CONTROLLER_NAMES = ("asmc", "dosm")

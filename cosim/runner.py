@@ -1,7 +1,6 @@
 """One co-simulation run: the FMUs of a scenario through the master, recorded and measured."""
 from __future__ import annotations
 
-import math
 import signal
 import sys
 import time
@@ -13,9 +12,9 @@ import numpy as np
 
 from controller.reference import BUILTIN, FROM_INPUTS
 from cosim.master import Connection, CosimError, FmuInstance, Master
-from cosim.metrics import METRIC_KEYS, compute_metrics
+from cosim.metrics import METRIC_KEYS, run_metrics
 from cosim.scenarios import Scenario
-from cosim.system import FMU_FILES, closed_loop  # noqa: F401 - FMU_FILES is used by run.py
+from cosim.system import closed_loop
 
 _stop_requested = {"signal": None, "event": None}
 
@@ -154,13 +153,10 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
         arrays = {n: np.concatenate(v) for n, v in cols.items() if v}
         if res.simulated_s == 0.0:
             res.simulated_s = float(arrays["time"][-1])
-        finite = all(np.all(np.isfinite(arrays[n])) for n in ("e_x", "e_y", "tau_R", "tau_L"))
-        if finite:
-            res.metrics = compute_metrics(arrays["time"], arrays["e_x"], arrays["e_y"],
-                                          arrays["tau_R"], arrays["tau_L"], step)
+        res.metrics = run_metrics(arrays["time"], arrays["e_x"], arrays["e_y"],
+                                  arrays["tau_R"], arrays["tau_L"], step)
         if keep_arrays:
             res.arrays = arrays
-    for k in METRIC_KEYS:
-        v = res.metrics.get(k)
-        res.metrics[k] = None if v is None or not math.isfinite(v) else float(v)
+    else:
+        res.metrics = dict.fromkeys(METRIC_KEYS)
     return res

@@ -80,8 +80,8 @@ import numpy as np  # noqa: E402
 
 from cosim import scenarios as scn  # noqa: E402
 from cosim.master import ORDERS, CosimError, FmuInstance, Master  # noqa: E402
-from cosim.metrics import METRIC_KEYS, compute_metrics  # noqa: E402
-from cosim.runner import FMU_FILES  # noqa: E402
+from cosim.metrics import METRIC_KEYS, run_metrics  # noqa: E402
+from cosim.system import FMU_FILES  # noqa: E402
 
 try:
     from distributed import WorkerPlugin as _WorkerPlugin
@@ -625,9 +625,7 @@ def run_case(job: dict, fmus: dict, case: dict, should_stop: Optional[Callable[[
                 row["status"] = "diverged"
                 row["error"] = f"non-finite e_x/e_y/tau_R/tau_L from t = {t[np.argmax(bad)]:.6g} s on"
             else:
-                m = compute_metrics(t, v[:, 0], v[:, 1], v[:, 2], v[:, 3], job["step"])
-                metrics = {k: (None if m.get(k) is None or not math.isfinite(m[k]) else float(m[k]))
-                           for k in METRIC_KEYS}
+                metrics = run_metrics(t, v[:, 0], v[:, 1], v[:, 2], v[:, 3], job["step"])
     except Exception as exc:  # noqa: BLE001 - one bad case must not end the study
         row["status"] = "failed"
         row["error"] = str(exc) if isinstance(exc, (CosimError, ValueError, OSError)) else \

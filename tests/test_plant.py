@@ -256,7 +256,7 @@ def test_pure_lateral_slip_drifts_at_eta_dot_perpendicular_to_heading():
     p = PlantParams(x0=0.5, y0=-0.5, theta0=th0, dist_on=0, slip_on=1, slip_amp_R=0.0,
                     slip_amp_L=0.0, eta_dot_slip=eta, slip_t_on=t_on)
     _, rows = simulate(p, 3.5, h, record=(t_on, 3.0))
-    (y1, s1), (y3, s3) = rows[round(t_on, 9)], rows[3.0]
+    (_, s1), (y3, s3) = rows[round(t_on, 9)], rows[3.0]
     # before onset only the k4 stage of the step ending at t_on sees the slip: <= eta h / 6
     assert math.hypot(s1[0] - 0.5, s1[1] + 0.5) <= eta * h / 6 * 1.001
     dx, dy = s3[0] - s1[0], s3[1] - s1[1]
