@@ -136,20 +136,37 @@ class _Unit:
         self.initialized = False
 
 
-def _check_modelid(md, path: Path, unzip_dir: str) -> None:
-    """Refuse an FMU whose modelDescription does not match its binaries."""
-    if md.coSimulation is None:
-        raise ValueError(f"{path}: not a co-simulation FMU (no CoSimulation element)")
-    mid = md.coSimulation.modelIdentifier
+def check_fmu_file(path: Path):
+    """The modelDescription of a co-simulation FMU file, or a ValueError saying what is wrong:
+    missing, not a zip, no modelDescription.xml, or no binary for this platform under the
+    modelIdentifier it declares (a modelDescription that does not match its binaries)."""
     import platform
+    import zipfile
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"FMU file {path} does not exist")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"FMU {path} is not a zip archive, so not an FMU")
+    with zipfile.ZipFile(path) as zf:
+        names = set(zf.namelist())
+    if "modelDescription.xml" not in names:
+        raise ValueError(f"FMU {path} has no modelDescription.xml, so it is not an FMU")
+    try:
+        md = read_model_description(str(path), validate=False)
+    except Exception as exc:  # noqa: BLE001 - any parse error means "not an FMU"
+        raise ValueError(f"FMU {path} is not a valid FMU: {exc}") from None
+    if md.coSimulation is None:
+        raise ValueError(f"FMU {path} is not a co-simulation FMU (no CoSimulation element)")
+    mid = md.coSimulation.modelIdentifier
     plat = {"Linux": "linux64", "Windows": "win64", "Darwin": "darwin64"}.get(platform.system(), "")
     ext = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}.get(plat, "")
-    lib = Path(unzip_dir) / "binaries" / plat / f"{mid}{ext}"
-    if not lib.is_file():
-        have = sorted(str(p.relative_to(unzip_dir)) for p in (Path(unzip_dir) / "binaries").rglob("*")
-                      if p.is_file()) if (Path(unzip_dir) / "binaries").is_dir() else []
-        raise ValueError(f"{path}: modelIdentifier '{mid}' needs binaries/{plat}/{mid}{ext}, "
-                         f"which the FMU does not contain (it has: {', '.join(have) or 'no binaries'})")
+    lib = f"binaries/{plat}/{mid}{ext}"
+    if lib not in names:
+        have = sorted(n for n in names if n.startswith("binaries/") and not n.endswith("/"))
+        raise ValueError(f"FMU {path} declares modelIdentifier '{mid}' but has no {lib}: its "
+                         f"modelDescription does not match its binaries (it has: "
+                         f"{', '.join(have) or 'no binaries'}); refusing to load it")
+    return md
 
 
 class Master:
@@ -172,14 +189,8 @@ class Master:
             unzip = {}
             for inst in instances:
                 path = Path(inst.path)
-                if not path.is_file():
-                    raise ValueError(f"FMU file {path} does not exist")
-                try:
-                    md = read_model_description(str(path), validate=False)
-                except Exception as exc:  # noqa: BLE001 - any parse error means "not an FMU"
-                    raise ValueError(f"{path} is not a valid FMU: {exc}") from None
+                md = check_fmu_file(path)
                 d = extract(str(path), unzipdir=str(self._tmp / inst.name))
-                _check_modelid(md, path, d)
                 descriptions[inst.name], unzip[inst.name] = md, d
             self.connections = list(connections) if connections is not None else \
                 connect_by_name(instances, descriptions)
@@ -289,6 +300,7 @@ class Master:
             u.comp = u.slave.component
         for u in self.units.values():
             self._get_outputs(u, self.start)
+        self._order = list(self.units.values())  # the stepping order: the system's order
         self.k = 0
 
     def _get_outputs(self, u: _Unit, t: float) -> None:
@@ -322,7 +334,7 @@ class Master:
         t = self.start + self.k * self.step
         h = self.step
         vals = self.values
-        units = self._ordered
+        units = self._order
         if self.order == "jacobi":
             if row is not None:
                 row[:] = vals
@@ -362,10 +374,6 @@ class Master:
         st = u.f_step(u.comp, t, h, 1)
         if st > 1:
             self._fail(u, "fmi2DoStep", st, t)
-
-    @property
-    def _ordered(self) -> List[_Unit]:
-        return self.__dict__.setdefault("_order_cache", list(self.units.values()))
 
     def run(self, stop: float, on_block: Optional[Callable[[np.ndarray, np.ndarray], None]] = None,
             block: int = 500, should_stop: Optional[Callable[[], bool]] = None,

@@ -133,28 +133,17 @@ def _check_out(out: Path) -> None:
 
 
 def _check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> None:
-    import zipfile
+    from cosim.master import check_fmu_file
     from cosim.system import FMU_FILES
     for key in ["plant", *controllers]:
         path = fmu_dir / FMU_FILES[key]
         if not path.is_file():
             raise UsageError(f"FMU {path} is missing; build the FMUs with python fmu_src/build.py "
                              f"--out {fmu_dir} or leave out --fmu-dir")
-        if not zipfile.is_zipfile(path):
-            raise UsageError(f"FMU {path} is not a zip archive, so not an FMU")
-        with zipfile.ZipFile(path) as zf:
-            names = zf.namelist()
-            if "modelDescription.xml" not in names:
-                raise UsageError(f"FMU {path} has no modelDescription.xml, so it is not an FMU")
-            import re
-            text = zf.read("modelDescription.xml").decode("utf-8", "replace")
-        m = re.search(r'<CoSimulation[^>]*modelIdentifier="([^"]+)"', text)
-        if m is None:
-            raise UsageError(f"FMU {path} is not a co-simulation FMU (no CoSimulation modelIdentifier)")
-        lib = f"binaries/linux64/{m.group(1)}.so"
-        if sys.platform.startswith("linux") and lib not in names:
-            raise UsageError(f"FMU {path} declares modelIdentifier '{m.group(1)}' but has no {lib}: "
-                             "its modelDescription does not match its binaries; refusing to load it")
+        try:
+            check_fmu_file(path)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
 
 
 def _list() -> int:

@@ -163,3 +163,16 @@ def test_600_s_run_has_flat_memory_and_a_valid_recording(tmp_path, fmu_dir):
         assert verify(*out.glob("*.rrd")).returncode == 0
     # 10x the simulated time may not cost more than 100 MB more memory; under 500 MB in all
     assert peaks[600] < 500 and peaks[600] - peaks[60] < 100, peaks
+
+
+def test_master_refuses_an_fmu_whose_binary_does_not_match(tmp_path, fmu_dir):
+    from cosim.master import FmuInstance, Master
+    bad = tmp_path / "WmrPlant.fmu"
+    with zipfile.ZipFile(fmu_dir / "WmrPlant.fmu") as zin, zipfile.ZipFile(bad, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'modelIdentifier="WmrPlant"', b'modelIdentifier="Other"')
+            zout.writestr(item, data)
+    with pytest.raises(ValueError, match="'Other' but has no binaries/linux64/Other.so"):
+        Master([FmuInstance("plant", bad)], 1e-3)
