@@ -133,17 +133,11 @@ def _check_out(out: Path) -> None:
 
 
 def _check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> None:
-    from cosim.master import check_fmu_file
-    from cosim.system import FMU_FILES
-    for key in ["plant", *controllers]:
-        path = fmu_dir / FMU_FILES[key]
-        if not path.is_file():
-            raise UsageError(f"FMU {path} is missing; build the FMUs with python fmu_src/build.py "
-                             f"--out {fmu_dir} or leave out --fmu-dir")
-        try:
-            check_fmu_file(path)
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
+    from cosim.system import fmu_paths
+    try:
+        fmu_paths(fmu_dir, controllers)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _list() -> int:

@@ -81,7 +81,7 @@ import numpy as np  # noqa: E402
 from cosim import scenarios as scn  # noqa: E402
 from cosim.master import ORDERS, CosimError, FmuInstance, Master  # noqa: E402
 from cosim.metrics import METRIC_KEYS, run_metrics  # noqa: E402
-from cosim.system import FMU_FILES  # noqa: E402
+from cosim.system import FMU_FILES, fmu_paths  # noqa: E402
 
 try:
     from distributed import WorkerPlugin as _WorkerPlugin
@@ -971,14 +971,11 @@ def _fmus_for(fmu_dir: Optional[Path], controllers: Sequence[str]) -> dict:
         from fmu_src.build import DEFAULT_OUT, ensure_fmus
         ensure_fmus(DEFAULT_OUT)
         fmu_dir = DEFAULT_OUT
-    out = {}
-    for key in ["plant", *controllers]:
-        path = Path(fmu_dir) / FMU_FILES[key]
-        if not path.is_file():
-            raise UsageError(f"FMU {path} is missing; build the FMUs with python fmu_src/build.py "
-                             f"--out {fmu_dir} or leave out --fmu-dir")
-        out[key] = {"path": str(path.resolve()), "digest": _fmu_digest(path)}
-    return out
+    try:
+        paths = fmu_paths(fmu_dir, controllers)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    return {key: {"path": str(p.resolve()), "digest": _fmu_digest(p)} for key, p in paths.items()}
 
 
 def run_main(argv: Sequence[str]) -> int:

@@ -67,3 +67,18 @@ def closed_loop(controller: str, fmu_dir: Path, plant_params: Optional[Dict] = N
             raise ValueError(f"FMU file {inst.path} does not exist; build the FMUs with "
                              f"python fmu_src/build.py")
     return instances, connect_by_name(instances, _descriptions(instances))
+
+
+def fmu_paths(fmu_dir: Path, controllers) -> Dict[str, Path]:
+    """{"plant" and each controller kind: path} in fmu_dir, each checked to be a loadable
+    FMU (cosim.master.check_fmu_file); ValueError naming the first that is not."""
+    from cosim.master import check_fmu_file
+    out = {}
+    for key in ["plant", *controllers]:
+        path = Path(fmu_dir) / FMU_FILES[key]
+        if not path.is_file():
+            raise ValueError(f"FMU {path} is missing; build the FMUs with python fmu_src/build.py "
+                             f"--out {fmu_dir} or leave out --fmu-dir")
+        check_fmu_file(path)
+        out[key] = path
+    return out
