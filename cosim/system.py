@@ -42,11 +42,6 @@ def case1_stop_time() -> float:
     return scenarios.load(CASE1_SCENARIO).stop_time
 
 
-def _descriptions(instances):
-    from fmpy import read_model_description
-    return {i.name: read_model_description(str(i.path), validate=False) for i in instances}
-
-
 def closed_loop(controller: str, fmu_dir: Path, plant_params: Optional[Dict] = None,
                 controller_params: Optional[Dict] = None) -> Tuple[List[FmuInstance], List[Connection]]:
     """The closed loop's instances (controller first) and connections (by equal names).
@@ -59,14 +54,11 @@ def closed_loop(controller: str, fmu_dir: Path, plant_params: Optional[Dict] = N
     case1 = case1_parameters(controller) if plant_params is None or controller_params is None else {}
     cp = dict(case1[CONTROLLER] if controller_params is None else controller_params)
     pp = dict(case1[PLANT] if plant_params is None else plant_params)
+    from cosim.master import check_fmu_file
     fmu_dir = Path(fmu_dir)
     instances = [FmuInstance(CONTROLLER, fmu_dir / FMU_FILES[controller], cp),
                  FmuInstance(PLANT, fmu_dir / FMU_FILES["plant"], pp)]
-    for inst in instances:
-        if not Path(inst.path).is_file():
-            raise ValueError(f"FMU file {inst.path} does not exist; build the FMUs with "
-                             f"python fmu_src/build.py")
-    return instances, connect_by_name(instances, _descriptions(instances))
+    return instances, connect_by_name(instances, {i.name: check_fmu_file(i.path) for i in instances})
 
 
 def fmu_paths(fmu_dir: Path, controllers) -> Dict[str, Path]:
