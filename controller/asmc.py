@@ -13,10 +13,10 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
-from controller.common import Measurement, saturate, sgn, tracking_error
+from controller.common import ControllerParams, Measurement, saturate, sgn, tracking_error
 from controller.reference import Sample, offset_point
 from plant.params import param
-from plant.robot import WmrParams, coriolis_gain, mass_matrix
+from plant.robot import coriolis_gain, mass_matrix
 
 DERIV_SENSORS = 0
 DERIV_FILTER = 1
@@ -25,8 +25,8 @@ XI2_INIT_ZERO = 1
 
 
 @dataclass(frozen=True)
-class AsmcParams(WmrParams):
-    """Gains of the ASMC and its observer; the inherited WmrParams are its nominal model."""
+class AsmcParams(ControllerParams):
+    """Gains of the ASMC and its observer; the inherited fields are its nominal model and reference."""
 
     d: float = param(0.1, "m", "distance of the control point P ahead of the axle (notes item 9)",
                      lo=0.0, lo_open=True)

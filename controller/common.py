@@ -2,7 +2,12 @@
 from __future__ import annotations
 
 from collections import namedtuple
+from dataclasses import dataclass
 from typing import Tuple
+
+from controller.reference import CIRCLE, TRAJECTORY_NAMES
+from plant.params import param
+from plant.robot import WmrParams
 
 # The plant outputs a controller reads, by the plant's names (plant/wmr.py OUTPUT_NAMES).
 MEAS_NAMES = ("x", "y", "theta", "x_dot", "y_dot", "theta_dot",
@@ -13,6 +18,14 @@ Measurement = namedtuple("Measurement", MEAS_NAMES)
 REF_NAMES = ("x_ref", "y_ref", "x_ref_dot", "y_ref_dot", "x_ref_ddot", "y_ref_ddot",
              "x_ref_dddot", "y_ref_dddot")
 REF_UNITS = ("m", "m", "m/s", "m/s", "m/s2", "m/s2", "m/s3", "m/s3")
+
+
+@dataclass(frozen=True)
+class ControllerParams(WmrParams):
+    """What every controller has: its nominal robot model (WmrParams) and its reference."""
+
+    trajectory: int = param(CIRCLE, "1", "reference: 0 = the x_ref.. inputs, or a built-in curve",
+                            choices=TRAJECTORY_NAMES)
 
 
 def sgn(v: float) -> float:

@@ -14,15 +14,15 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
-from controller.common import Measurement, saturate, sgn, tracking_error
+from controller.common import ControllerParams, Measurement, saturate, sgn, tracking_error
 from controller.reference import Sample, heading
 from plant.params import param
-from plant.robot import WmrParams, coriolis_gain, mass_matrix
+from plant.robot import coriolis_gain, mass_matrix
 
 
 @dataclass(frozen=True)
-class DosmParams(WmrParams):
-    """Gains of the cascade SMC; the inherited WmrParams are its nominal model."""
+class DosmParams(ControllerParams):
+    """Gains of the cascade SMC; the inherited fields are its nominal model and reference."""
 
     k_x: float = param(1.0, "1/s", "kinematic gain on the along-track error", lo=0.0)
     k_y: float = param(5.0, "1/m2", "kinematic gain on the cross-track error", lo=0.0)

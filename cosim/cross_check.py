@@ -32,6 +32,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from controller import registry
 from cosim import system
 from cosim.master import Master
 
@@ -81,13 +82,13 @@ def write_cross_check(fmu_dir: Path, out_dir: Optional[Path] = None, *, step: fl
         raise ValueError(f"stop time {stop_time!r} s is not a whole number of steps of {step!r} s")
     t_grid = step * np.arange(n + 1)
     written = {}
-    for controller in system.CONTROLLER_KINDS:
+    for controller in registry.names():
         t, rows, init, names, connections = _closed_loop_run(controller, fmu_dir, step, stop_time)
         assert len(t) == n + 1 and np.array_equal(t, t_grid), "the master's time grid is t0 + k h"
         col = {s: i for i, s in enumerate(names)}
-        models = [(system.CONTROLLER, system.FMU_FILES[controller])]
-        if controller == "asmc":
-            models.append((system.PLANT, system.FMU_FILES["plant"]))
+        models = [(system.CONTROLLER, system.fmu_file(controller))]
+        if controller == registry.names()[0]:   # the plant's files come from the first loop
+            models.append((system.PLANT, system.fmu_file(system.PLANT)))
         for inst, fmu_file in models:
             fmu = fmu_dir / fmu_file
             md = read_model_description(str(fmu), validate=False)
@@ -119,7 +120,7 @@ def write_cross_check(fmu_dir: Path, out_dir: Optional[Path] = None, *, step: fl
             (d / f"{model}_ref.opt").write_text(
                 f"StartTime,{_fmt(0.0)}\nStopTime,{_fmt(stop_time)}\nStepSize,{_fmt(step)}\n"
                 f"RelTol,{_fmt(REL_TOL)}\n")
-            loop = f"{system.FMU_FILES[controller][:-4]} + {system.FMU_FILES['plant'][:-4]}"
+            loop = f"{system.fmu_file(controller)[:-4]} + {system.fmu_file(system.PLANT)[:-4]}"
             (d / "ReadMe.txt").write_text(
                 f"{model} ({md.description})\n\n"
                 f"Exported by {md.generationTool} from wmr-asmc-cosim (fmu_src/build.py).\n"

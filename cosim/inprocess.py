@@ -11,33 +11,30 @@ from typing import Dict, Optional
 
 import numpy as np
 
-from controller.asmc import Asmc, AsmcParams
+from controller import registry
 from controller.common import MEAS_NAMES, Measurement
-from controller.dosm import Dosm, DosmParams
-from controller.reference import BUILTIN, CIRCLE
+from controller.reference import BUILTIN
 from plant.wmr import OUTPUT_NAMES, Plant, PlantParams
 
 _MEAS_IDX = tuple(OUTPUT_NAMES.index(n) for n in MEAS_NAMES)
 
 
 def make_controller(kind: str, overrides: Optional[Dict] = None):
-    """An Asmc or Dosm instance from its name ('asmc' or 'dosm') and parameter overrides."""
-    overrides = overrides or {}
-    if kind == "asmc":
-        return Asmc(AsmcParams.from_dict(overrides))
-    if kind == "dosm":
-        return Dosm(DosmParams.from_dict(overrides))
-    raise ValueError(f"unknown controller {kind!r}: use 'asmc' or 'dosm'")
+    """A law instance of a registered controller from its name and parameter overrides."""
+    return registry.make(kind, overrides)
 
 
-def run_closed_loop(controller: str = "asmc", trajectory: int = CIRCLE, stop_time: float = 40.0,
+def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, stop_time: float = 40.0,
                     step: float = 1e-3, plant: Optional[Dict] = None,
                     ctrl: Optional[Dict] = None, t0: float = 0.0) -> Dict[str, np.ndarray]:
-    """Simulate and return arrays: time, plant outputs, tau_R, tau_L and the diagnostics."""
+    """Simulate and return arrays: time, plant outputs, tau_R, tau_L and the diagnostics.
+
+    ``trajectory`` (a built-in curve id) overrides the controller's own ``trajectory``.
+    """
     pl = Plant(PlantParams.from_dict(plant or {}))
     pl.reset(t0)
     law = make_controller(controller, ctrl)
-    ref_fn = BUILTIN[trajectory]
+    ref_fn = BUILTIN[law.p.trajectory if trajectory is None else trajectory]
     n = int(round((stop_time - t0) / step))
     diag_names = tuple(law.diag)
     rows = np.empty((n + 1, len(OUTPUT_NAMES)))

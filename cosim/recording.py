@@ -13,9 +13,18 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from plant.robot import WmrParams
+
 APP_ID = "wmr_asmc_cosim"
 TIMELINE = "sim_time"
-PAPER_ROBOT = {"b": 0.3, "r": 0.15, "a": 0.2}   # half-track, wheel radius, CoM ahead of M (m)
+
+
+def robot_geometry(params: Optional[Dict] = None) -> Dict[str, float]:
+    """Half-track b, wheel radius r and CoM offset a (m) of a plant parameter mapping
+    (missing names take the defaults), for drawing the robot as the run simulates it."""
+    p = WmrParams()
+    params = params or {}
+    return {k: float(params.get(k, getattr(p, k))) for k in ("b", "r", "a")}
 
 # Chosen to read on the viewer's dark background. Right wheel red, left wheel blue.
 _RIGHT, _LEFT, _GREEN, _YELLOW = (230, 60, 60), (70, 140, 240), (60, 190, 90), (240, 210, 60)
@@ -145,7 +154,7 @@ class RunRecorder:
         elif bp is not None:
             rec.send_blueprint(bp, make_active=False, make_default=True)
         self.rec = rec
-        self._log_static(reference_xy, {**PAPER_ROBOT, **(robot or {})})
+        self._log_static(reference_xy, {**robot_geometry(), **(robot or {})})
 
     def _log_static(self, reference_xy, robot: dict) -> None:
         rec, w = self.rec, self._root + "/world"
@@ -254,7 +263,7 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
             t = np.asarray(run["time"], dtype=np.float64)
             values = np.column_stack([np.asarray(run[n], dtype=np.float64) for n in names]) \
                 if names else np.empty((len(t), 0))
-            style = {**(robot or {}), "color": _RUN_COLORS[i % len(_RUN_COLORS)]}
+            style = {**robot_geometry(robot), "color": _RUN_COLORS[i % len(_RUN_COLORS)]}
             with RunRecorder(None, recording_id=recording_id, signal_names=names, robot=style,
                              prefix=name, blueprint=False, rec=rec) as rr_run:
                 for s in range(0, len(t), block):

@@ -21,15 +21,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import List, Optional, Sequence
 
-ROOT = Path(__file__).resolve().parent.parent
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+from controller import registry
+from cosim import scenarios as scn
+from cosim.master import ORDERS
+from cosim.runner import RunResult, install_signal_handlers, run_one, stop_signal
 
-from cosim import scenarios as scn  # noqa: E402
-from cosim.master import ORDERS  # noqa: E402
-from cosim.runner import RunResult, install_signal_handlers, run_one, stop_signal  # noqa: E402
-
-CONTROLLER_NAMES = ("asmc", "dosm")
+CONTROLLER_NAMES = registry.names()
 TABLE_ROWS = (
     ("max |e| at M, t >= 10 s (m)", "max_error_after_10s_m", "{:.4f}"),
     ("max |e_x|, t >= 2 s (m)", "max_ex_after_2s_m", "{:.4f}"),
@@ -56,7 +53,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--scenario", action="append", metavar="NAME|FILE.toml",
                     help=f"scenario to run (repeatable; default: {', '.join(scn.DEFAULT_SCENARIOS)})")
     ap.add_argument("--controller", action="append", metavar="NAME",
-                    help="controller: asmc or dosm (repeatable; default: both)")
+                    help=f"controller: {' or '.join(CONTROLLER_NAMES)} (repeatable; default: all)")
     ap.add_argument("--step", type=float, default=None,
                     help="communication step in s (default 1e-3; with --ssp, the SSP's step)")
     ap.add_argument("--stop-time", type=float, help="stop time in s (default: the scenario's)")
@@ -89,7 +86,7 @@ def _parse_value(text: str):
 
 
 def _apply_sets(scenarios: List[scn.Scenario], sets: Sequence[str]) -> None:
-    tables = ("plant", "controller", "asmc", "dosm")
+    tables = scn.TABLES
     for item in sets:
         if "=" not in item or "." not in item.split("=", 1)[0]:
             raise UsageError(f"--set {item!r} must look like TABLE.NAME=VALUE with TABLE one of "
@@ -145,7 +142,7 @@ def _list() -> int:
     for name in scn.available():
         sc = scn.load(name)
         print(f"  {name:<20} {sc.stop_time:>5.0f} s  {sc.description}")
-    for table, title in (("plant", "plant"), ("asmc", "asmc (and controller.)"), ("dosm", "dosm (and controller.)")):
+    for table, title in (("plant", "plant"), *((c, f"{c} (and controller.)") for c in CONTROLLER_NAMES)):
         print(f"\n[{title}] parameters:")
         for name, meta in scn.param_meta(table).items():
             print(f"  {name:<16} {meta.get('unit', ''):<7} {meta['doc']}")
@@ -208,15 +205,21 @@ def _run_ssp(args) -> int:
         except UsageError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
-        kinds = {"AsmcController.fmu": "asmc", "DosmController.fmu": "dosm"}
-        ctrl = next((i for i in sy.instances if Path(i.path).name in kinds), None)
-        plant = next((i for i in sy.instances if Path(i.path).name == "WmrPlant.fmu"), None)
+        from cosim.system import PLANT, kind_of_fmu
+
+        def kind(inst):
+            try:
+                return kind_of_fmu(inst.path)
+            except KeyError:
+                return None
+        ctrl = next((i for i in sy.instances if kind(i) not in (None, PLANT)), None)
+        plant = next((i for i in sy.instances if kind(i) == PLANT), None)
         sc = Scenario(name=args.ssp.stem, path=args.ssp, stop_time=stop,
                       plant=dict(plant.parameters) if plant else {},
                       controller=dict(ctrl.parameters) if ctrl else {})
         args.out.mkdir(parents=True, exist_ok=True)
         install_signal_handlers()
-        res = run_one(sc, kinds[Path(ctrl.path).name] if ctrl else "-", step=step, stop_time=stop,
+        res = run_one(sc, kind(ctrl) if ctrl else "-", step=step, stop_time=stop,
                       fmu_dir=sy.workdir, out_dir=args.out, order=args.order,
                       progress=not args.no_progress and sys.stderr.isatty(), connect=args.connect,
                       instances=sy.instances, connections=sy.connections, run_name=args.ssp.stem)
@@ -278,10 +281,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     jobs = []
     for sc in scenarios:
         stop = args.stop_time if args.stop_time is not None else sc.stop_time
-        both = all(c in controllers for c in CONTROLLER_NAMES)
+        compare = len(set(controllers)) > 1   # a comparison recording needs the arrays
         for c in controllers:
             jobs.append(dict(scenario=sc, controller=c, step=args.step, stop_time=stop, fmu_dir=fmu_dir,
-                             out_dir=out, order=args.order, keep_arrays=both, progress=progress,
+                             out_dir=out, order=args.order, keep_arrays=compare, progress=progress,
                              connect=args.connect))
     n_workers = args.jobs or min(len(jobs), os.cpu_count() or 1)
     t0 = time.perf_counter()
@@ -298,11 +301,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from cosim.runner import reference_path
     for sc in scenarios:
         pair = {r.controller: r for r in results if r.scenario == sc.name and r.arrays is not None}
-        if len(pair) == len(CONTROLLER_NAMES):
-            traj = int(sc.controller_params("asmc").get("trajectory", 1))
+        if len(pair) > 1:
+            first = next(iter(pair))
+            traj = registry.get(first).params.from_dict(sc.controller_params(first)).trajectory
             stop = args.stop_time if args.stop_time is not None else sc.stop_time
             write_comparison(out / f"compare-{sc.name}.rrd", recording_id=f"compare-{sc.name}",
-                             runs={c: pair[c].arrays for c in CONTROLLER_NAMES},
+                             runs={c: r.arrays for c, r in pair.items()}, robot=sc.plant,
                              reference_xy=reference_path(traj, 0.0, stop))
     print(_table(results))
     for r in results:

@@ -10,6 +10,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from controller.common import ControllerParams
 from controller.reference import BUILTIN, FROM_INPUTS
 from cosim.master import Connection, CosimError, FmuInstance, Master
 from cosim.metrics import METRIC_KEYS, run_metrics
@@ -86,7 +87,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
     """
     res = RunResult(scenario.name, controller, step, stop_time)
     ctrl_params = scenario.controller_params(controller)
-    trajectory = int(ctrl_params.get("trajectory", 1))
+    trajectory = int(ctrl_params.get("trajectory", ControllerParams().trajectory))
     cols: Dict[str, List[np.ndarray]] = {}
     recorder = None
     bar = None
@@ -105,8 +106,9 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                 from cosim.recording import RunRecorder
                 run_name = run_name or f"{scenario.name}-{controller}"
                 path = Path(out_dir) / f"{run_name}.rrd"
+                from cosim.recording import robot_geometry
                 recorder = RunRecorder(path, recording_id=run_name,
-                                       signal_names=names,
+                                       signal_names=names, robot=robot_geometry(scenario.plant),
                                        reference_xy=reference_path(trajectory, 0.0, stop_time),
                                        title=f"{scenario.name} / {controller}", connect=connect)
                 res.recording = path.name  # relative to the output folder

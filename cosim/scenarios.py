@@ -2,7 +2,8 @@
 
 A scenario file has optional top-level ``description``, ``stop_time`` (s), ``step`` (s),
 and tables ``[plant]`` (WmrPlant parameters), ``[controller]`` (parameters of whichever
-controller runs) and ``[asmc]`` / ``[dosm]`` (parameters of that controller only).
+controller runs) and one table per controller of controller/registry.py, ``[asmc]``,
+``[dosm]`` ... (parameters of that controller only).
 Every name is checked against the models' parameter dataclasses.
 """
 from __future__ import annotations
@@ -14,17 +15,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from controller.asmc import AsmcParams
-from controller.dosm import DosmParams
-from controller.reference import TRAJECTORY_NAMES
+from controller import registry
 from plant.params import check_value
 from plant.wmr import PlantParams
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_SCENARIOS = ("paper-circle", "paper-trifolium")
-CONTROLLERS = {"asmc": AsmcParams, "dosm": DosmParams}
-TRAJECTORY_META = {"doc": "reference curve", "choices": TRAJECTORY_NAMES, "integer": True}
-_TOP_KEYS = {"description", "stop_time", "step", "plant", "controller", "asmc", "dosm"}
+# parameter tables a scenario (and --set) may hold: the plant, every controller, and
+# "controller" for parameters of whichever controller runs
+TABLES = ("plant", "controller", *registry.names())
+_TOP_KEYS = {"description", "stop_time", "step", *TABLES}
 
 
 class ScenarioError(ValueError):
@@ -58,18 +58,18 @@ def _suggest(name: str, options) -> str:
 
 
 def param_meta(table: str) -> Dict[str, dict]:
-    """name -> metadata of the parameters a scenario table (plant, asmc, dosm) may set."""
+    """name -> metadata of the parameters a scenario table (plant or a controller) may set."""
     if table == "plant":
         return {n: m for n, _, m in PlantParams.describe()}
-    meta = {n: m for n, _, m in CONTROLLERS[table].describe()}
-    meta["trajectory"] = TRAJECTORY_META
-    return meta
+    return {n: m for n, _, m in registry.get(table).params.describe()}
 
 
 def check_params(where: str, table: str, values: Dict) -> Dict:
     """Check names and values of a parameter table; raise ScenarioError with hints."""
     if table == "controller":
-        metas = {**param_meta("asmc"), **param_meta("dosm")}
+        metas = {}
+        for name in registry.names():
+            metas.update(param_meta(name))
     else:
         metas = param_meta(table)
     for name, value in values.items():
@@ -116,7 +116,7 @@ def load(name_or_path: str) -> Scenario:
         sc.stop_time = _positive(where, "stop_time", data["stop_time"])
     if "step" in data:
         sc.step = _positive(where, "step", data["step"])
-    for table in ("plant", "controller", "asmc", "dosm"):
+    for table in TABLES:
         values = data.get(table, {})
         if not isinstance(values, dict):
             raise ScenarioError(f"{where}: {table} must be a table of parameters")

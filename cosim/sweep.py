@@ -81,15 +81,16 @@ import numpy as np  # noqa: E402
 from cosim import scenarios as scn  # noqa: E402
 from cosim.master import ORDERS, CosimError, FmuInstance, Master  # noqa: E402
 from cosim.metrics import METRIC_KEYS, run_metrics  # noqa: E402
-from cosim.system import FMU_FILES, fmu_paths  # noqa: E402
+from controller import registry  # noqa: E402
+from cosim.system import fmu_file, fmu_paths  # noqa: E402
 
 try:
     from distributed import WorkerPlugin as _WorkerPlugin
 except ImportError:  # --workers 1 needs no dask
     _WorkerPlugin = object
 
-CONTROLLER_NAMES = ("asmc", "dosm")
-TABLES = ("plant", "controller", "asmc", "dosm")
+CONTROLLER_NAMES = registry.names()
+TABLES = scn.TABLES
 DISTRIBUTIONS = {
     "uniform": (("low", "high"), ()),
     "normal": (("mean", "std"), ("low", "high")),
@@ -294,11 +295,8 @@ def _parse_factor(where: str, section: str, key: str, value, controllers) -> Fac
 
 def _defaults(table: str) -> Dict[str, object]:
     from plant.wmr import PlantParams
-    cls = PlantParams if table == "plant" else scn.CONTROLLERS[table]
-    out = {n: d for n, d, _ in cls.describe()}
-    if table != "plant":
-        out["trajectory"] = 1
-    return out
+    cls = PlantParams if table == "plant" else registry.get(table).params
+    return {n: d for n, d, _ in cls.describe()}
 
 
 def _resolve_scenario(spec_path: Path, name) -> scn.Scenario:
@@ -463,7 +461,7 @@ def _check_case(where: str, case: dict) -> None:
         raise UsageError(str(exc)) from None
     try:
         PlantParams.from_dict(case["plant"])
-        scn.CONTROLLERS[kind].from_dict({k: v for k, v in case["ctrl"].items() if k != "trajectory"})
+        registry.get(kind).params.from_dict(case["ctrl"])
     except ValueError as exc:
         raise UsageError(f"{label}: {exc}") from None
 
@@ -525,7 +523,7 @@ class ShipFmus(_WorkerPlugin):
     """
 
     def __init__(self, fmus: dict, embedded: bool = False):
-        self.files = {k: (v["digest"], FMU_FILES[k], Path(v["path"]).read_bytes()) for k, v in fmus.items()}
+        self.files = {k: (v["digest"], fmu_file(k), Path(v["path"]).read_bytes()) for k, v in fmus.items()}
         self.embedded = embedded
 
     def setup(self, worker=None):
@@ -550,9 +548,9 @@ def _fmu_path(fmus: dict, key: str) -> Path:
     if not info.get("shipped"):
         return Path(info["path"])
     root = _fmu_root.get("dir")
-    p = root / info["digest"] / FMU_FILES[key] if root is not None else None
+    p = root / info["digest"] / fmu_file(key) if root is not None else None
     if p is None or not p.is_file():
-        raise OSError(f"FMU {FMU_FILES[key]} ({info['digest']}) was not shipped to this worker")
+        raise OSError(f"FMU {fmu_file(key)} ({info['digest']}) was not shipped to this worker")
     return p
 
 

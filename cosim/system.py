@@ -20,14 +20,25 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
-from cosim.master import Connection, FmuInstance, connect_by_name
+from controller import registry
+from cosim.master import Connection, FmuInstance, check_fmu_file, connect_by_name
+from fmu_src.build import PLANT_MODEL_ID
 
 SYSTEM_NAME = "WmrClosedLoop"
 CASE1_SCENARIO = "paper-circle"
 STEP = 1e-3                  # s, the communication step of the paper's runs
 CONTROLLER, PLANT = "controller", "plant"   # instance names
-FMU_FILES = {"plant": "WmrPlant.fmu", "asmc": "AsmcController.fmu", "dosm": "DosmController.fmu"}
-CONTROLLER_KINDS = ("asmc", "dosm")
+
+
+def fmu_file(kind: str) -> str:
+    """File name of the FMU of ``kind``: "plant" or a controller name of the registry."""
+    return f"{PLANT_MODEL_ID if kind == PLANT else registry.get(kind).model_id}.fmu"
+
+
+def kind_of_fmu(path) -> str:
+    """"plant" or the controller name for an FMU file of ours; KeyError for another file."""
+    stem = Path(path).stem
+    return PLANT if stem == PLANT_MODEL_ID else registry.by_model_id(stem).name
 
 
 def case1_parameters(controller: str = "asmc") -> Dict[str, Dict[str, float]]:
@@ -49,25 +60,22 @@ def closed_loop(controller: str, fmu_dir: Path, plant_params: Optional[Dict] = N
     ``plant_params`` / ``controller_params``: parameter values by name; None means the
     paper's case 1, {} the FMUs' own defaults.
     """
-    if controller not in CONTROLLER_KINDS:
-        raise ValueError(f"unknown controller {controller!r}: use one of {', '.join(CONTROLLER_KINDS)}")
+    registry.get(controller)   # ValueError naming the known controllers
     case1 = case1_parameters(controller) if plant_params is None or controller_params is None else {}
     cp = dict(case1[CONTROLLER] if controller_params is None else controller_params)
     pp = dict(case1[PLANT] if plant_params is None else plant_params)
-    from cosim.master import check_fmu_file
     fmu_dir = Path(fmu_dir)
-    instances = [FmuInstance(CONTROLLER, fmu_dir / FMU_FILES[controller], cp),
-                 FmuInstance(PLANT, fmu_dir / FMU_FILES["plant"], pp)]
+    instances = [FmuInstance(CONTROLLER, fmu_dir / fmu_file(controller), cp),
+                 FmuInstance(PLANT, fmu_dir / fmu_file(PLANT), pp)]
     return instances, connect_by_name(instances, {i.name: check_fmu_file(i.path) for i in instances})
 
 
 def fmu_paths(fmu_dir: Path, controllers) -> Dict[str, Path]:
-    """{"plant" and each controller kind: path} in fmu_dir, each checked to be a loadable
+    """{"plant" and each controller name: path} in fmu_dir, each checked to be a loadable
     FMU (cosim.master.check_fmu_file); ValueError naming the first that is not."""
-    from cosim.master import check_fmu_file
     out = {}
-    for key in ["plant", *controllers]:
-        path = Path(fmu_dir) / FMU_FILES[key]
+    for key in [PLANT, *controllers]:
+        path = Path(fmu_dir) / fmu_file(key)
         if not path.is_file():
             raise ValueError(f"FMU {path} is missing; build the FMUs with python fmu_src/build.py "
                              f"--out {fmu_dir} or leave out --fmu-dir")

@@ -23,9 +23,8 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
 from controller import common as ccommon
-from controller import asmc as casmc
-from controller import dosm as cdosm
-from controller.reference import BUILTIN, CIRCLE, FROM_INPUTS, TRAJECTORY_NAMES
+from controller import registry
+from controller.reference import BUILTIN, FROM_INPUTS
 from plant import wmr as pwmr
 
 # SI base-unit exponents for UnitDefinitions (FMI 2.0 section 2.2.2).
@@ -45,7 +44,6 @@ class ModelAdapter(Fmi2Slave):
     """Common FMU glue: parameters, inputs and outputs as flat float lists, safe callbacks."""
 
     PARAMS = None                 # the model's frozen parameter dataclass
-    EXTRA_PARAMS: Tuple = ()      # (name, default, unit, doc, choices) integer parameters
     INPUTS: Tuple = ()            # (name, unit, doc)
     OUTPUTS: Tuple = ()           # (name, unit, doc)
     DESCRIPTION = ""
@@ -71,9 +69,6 @@ class ModelAdapter(Fmi2Slave):
         self._plans: Dict[tuple, object] = {}
         for name, default, meta in self.PARAMS.describe():
             self._add_param(name, default, meta)
-        for name, default, unit, doc, choices in self.EXTRA_PARAMS:
-            self._add_param(name, default, {"unit": unit, "doc": doc, "choices": choices,
-                                            "integer": True})
         for i, (name, unit, doc) in enumerate(self.INPUTS):
             var = Real(name, causality=Fmi2Causality.input, description=doc,
                        variability=Fmi2Variability.continuous,
@@ -258,16 +253,10 @@ class ModelAdapter(Fmi2Slave):
 
     def _make_model(self) -> str:
         """Validate the parameters and build the model; return an error message or ''."""
-        extra = {name for name, *_ in self.EXTRA_PARAMS}
         try:
-            params = self.PARAMS.from_dict({k: v for k, v in self._par.items() if k not in extra})
+            params = self.PARAMS.from_dict(self._par)
         except ValueError as exc:
             return f"invalid parameter: {exc}"
-        for name, _, _, _, choices in self.EXTRA_PARAMS:
-            v = self._par[name]
-            if v not in choices:
-                allowed = ", ".join(f"{k} ({c})" for k, c in choices.items())
-                return f"invalid parameter: {name} = {v!r} is not allowed: must be one of {allowed}"
         self._build(params)
         return ""
 
@@ -469,23 +458,24 @@ _MEAS_UNITS = {n: u for n, u in zip(pwmr.OUTPUT_NAMES, pwmr.OUTPUT_UNITS)}
 CONTROLLER_INPUTS = tuple((n, _MEAS_UNITS[n], _MEAS_INPUT_DOCS[n]) for n in ccommon.MEAS_NAMES) + tuple(
     (n, u, f"reference {n.replace('_ref', '')}, used when trajectory = 0")
     for n, u in zip(ccommon.REF_NAMES, ccommon.REF_UNITS))
-_TRAJ_PARAM = (("trajectory", CIRCLE, "1", "reference: 0 = the x_ref.. inputs, or a built-in curve",
-                TRAJECTORY_NAMES),)
+_TORQUE_OUTPUTS = (("tau_R", "N.m", "torque command to the right wheel, held over the step"),
+                   ("tau_L", "N.m", "torque command to the left wheel, held over the step"),
+                   ("x_Z", "m", "x of the target point Z in use, eq (6)"),
+                   ("y_Z", "m", "y of the target point Z in use, eq (6)"))
 
 
 class _ControllerAdapter(ModelAdapter):
     """Shared glue of the two controllers: measurement in, reference, torques out."""
 
     LAW = None
-    EXTRA_PARAMS = _TRAJ_PARAM
     INPUTS = CONTROLLER_INPUTS
     _N_MEAS = len(ccommon.MEAS_NAMES)
 
     def _build(self, params) -> None:
         self._law = self.LAW(params)
-        traj = self._par["trajectory"]
+        traj = params.trajectory
         self._ref_fn = None if traj == FROM_INPUTS else BUILTIN[traj]
-        self._diag_names = tuple(n for n, _, _ in self.OUTPUTS[4:])
+        self._diag_names = tuple(n for n, _, _ in self.OUTPUTS[len(_TORQUE_OUTPUTS):])
         self._y = [0.0] * len(self.OUTPUTS)
 
     def _step(self, t: float, h: float) -> str:
@@ -507,28 +497,14 @@ class _ControllerAdapter(ModelAdapter):
         self._law.set_state(st)
 
 
-_TORQUE_OUTPUTS = (("tau_R", "N.m", "torque command to the right wheel, held over the step"),
-                   ("tau_L", "N.m", "torque command to the left wheel, held over the step"),
-                   ("x_Z", "m", "x of the target point Z in use, eq (6)"),
-                   ("y_Z", "m", "y of the target point Z in use, eq (6)"))
+def controller_adapter(spec: registry.Controller) -> type:
+    """The FMU adapter class of one registered controller."""
+    return type(f"{spec.model_id}Adapter", (_ControllerAdapter,), {
+        "__doc__": f"{spec.title}: {spec.law.__module__}.{spec.law.__name__} as an FMU.",
+        "PARAMS": spec.params, "LAW": spec.law, "DESCRIPTION": spec.description,
+        "OUTPUTS": _TORQUE_OUTPUTS + tuple(spec.diagnostics)})
 
 
-class AsmcControllerAdapter(_ControllerAdapter):
-    """The ASMC with nonlinear disturbance observer of controller/asmc.py."""
-
-    PARAMS = casmc.AsmcParams
-    LAW = casmc.Asmc
-    OUTPUTS = _TORQUE_OUTPUTS + _named(casmc.DIAG_NAMES, casmc.DIAG_UNITS, casmc.DIAG_DOCS)
-    DESCRIPTION = ("Adaptive sliding-mode tracking controller with nonlinear disturbance observer "
-                   "for a differential-drive WMR, eqs (6)-(26), offset control point d; sampled at "
-                   "each doStep: inputs at the step's start give the torque held over the step")
-
-
-class DosmControllerAdapter(_ControllerAdapter):
-    """The cascade kinematic + wheel-speed SMC ("DOSM") of controller/dosm.py."""
-
-    PARAMS = cdosm.DosmParams
-    LAW = cdosm.Dosm
-    OUTPUTS = _TORQUE_OUTPUTS + _named(cdosm.DIAG_NAMES, cdosm.DIAG_UNITS, cdosm.DIAG_DOCS)
-    DESCRIPTION = ("Cascade kinematic (Kanayama) + wheel-speed sliding-mode controller, the paper's "
-                   "comparison method; sampled at each doStep")
+# model identifier -> adapter class: what fmu_src/build.py builds
+ADAPTERS = {"WmrPlant": WmrPlantAdapter,
+            **{c.model_id: controller_adapter(c) for c in registry.CONTROLLERS.values()}}

@@ -15,15 +15,17 @@ import sys
 from pathlib import Path
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
+from controller import registry
 from fmpy import extract, read_model_description
+from fmu_src.build import PLANT_MODEL_ID
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2FMUstate, fmi2Integer,
                        fmi2Real, fmi2ValueReference)
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 FMI_STATUSES = frozenset(range(5))  # fmi2OK .. fmi2Fatal: every status an FMI 2.0 call may return
-FMU_NAMES = ("WmrPlant", "AsmcController", "DosmController")
-CONTROLLERS = {"asmc": "AsmcController", "dosm": "DosmController"}
+CONTROLLERS = {c.name: c.model_id for c in registry.CONTROLLERS.values()}
+FMU_NAMES = (PLANT_MODEL_ID, *CONTROLLERS.values())
 CHILD = Path(__file__).with_name("fmi_child.py")
 
 

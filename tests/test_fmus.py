@@ -51,14 +51,6 @@ NAN, INF = math.nan, math.inf
 # --- fixtures ------------------------------------------------------------------------
 
 @pytest.fixture(scope="session")
-def fmu_files(tmp_path_factory):
-    from fmu_src.build import build
-    built = build(tmp_path_factory.mktemp("fmus"))
-    assert sorted(built) == sorted(FMU_NAMES)
-    return built
-
-
-@pytest.fixture(scope="session")
 def fmus(fmu_files, tmp_path_factory):
     root = tmp_path_factory.mktemp("unzipped")
     return {name: Fmu(path, root / name) for name, path in fmu_files.items()}

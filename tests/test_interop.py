@@ -41,16 +41,11 @@ H_NS = 1_000_000  # libcosim's step, integer nanoseconds
 # --- fixtures ------------------------------------------------------------------------
 
 @pytest.fixture(scope="session")
-def built(tmp_path_factory):
-    """FMUs, SSP and cross-check files written by the build script's main()."""
-    root = tmp_path_factory.mktemp("interop")
-    fmu_dir = root / "fmus"
-    subprocess.run([sys.executable, str(ROOT / "fmu_src" / "build.py"), "--out", str(fmu_dir)],
-                   check=True, capture_output=True, text=True, timeout=300)
-    ssp = root / f"{system.SYSTEM_NAME}.ssp"
-    assert ssp.is_file(), "the build wrote no SSP"
-    assert (root / "cross-check").is_dir(), "the build wrote no cross-check files"
-    return {"root": root, "fmus": fmu_dir, "ssp": ssp, "cross_check": root / "cross-check"}
+def built(built):
+    """The session build (tests/conftest.py): FMUs, SSP and cross-check files."""
+    assert built.ssp.is_file(), "the build wrote no SSP"
+    assert built.cross_check.is_dir(), "the build wrote no cross-check files"
+    return {"root": built.root, "fmus": built.fmus, "ssp": built.ssp, "cross_check": built.cross_check}
 
 
 def run_master(ssp_path: Path, stop: float, order: str = "jacobi"):

@@ -19,23 +19,14 @@ import pytest
 from cosim.recording import read_series
 
 ROOT = Path(__file__).resolve().parent.parent
-RUN = [sys.executable, str(ROOT / "cosim" / "run.py"), "--no-progress"]
 RERUN = str(Path(sys.executable).with_name("rerun"))
 ENV = dict(os.environ, CI="1")
 
 
-def run_cli(*args, timeout=600):
-    return subprocess.run(RUN + list(args), capture_output=True, text=True, cwd=ROOT, timeout=timeout)
 
 
 def verify(*files) -> subprocess.CompletedProcess:
     return subprocess.run([RERUN, "rrd", "verify", *map(str, files)], capture_output=True, text=True, env=ENV)
-
-
-@pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory):
-    from fmu_src.build import ensure_fmus
-    return ensure_fmus(quiet=True)["WmrPlant"].parent
 
 
 def _copy_fmus(src: Path, dst: Path) -> Path:
@@ -46,15 +37,15 @@ def _copy_fmus(src: Path, dst: Path) -> Path:
 
 
 # --- bad input ------------------------------------------------------------------------
-def test_output_folder_that_cannot_be_written(tmp_path):
+def test_output_folder_that_cannot_be_written(tmp_path, run_py):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    proc = run_cli("--stop-time", "1", "--out", str(blocker / "out"))
+    proc = run_py("--stop-time", "1", "--out", str(blocker / "out"))
     assert proc.returncode == 2 and "cannot be written" in proc.stderr and "Traceback" not in proc.stderr
 
 
 @pytest.mark.parametrize("kind", ["missing", "not-zip", "not-fmu", "wrong-identifier"])
-def test_bad_fmu_files_are_refused(tmp_path, fmu_dir, kind):
+def test_bad_fmu_files_are_refused(tmp_path, fmu_dir, kind, run_py):
     d = _copy_fmus(fmu_dir, tmp_path / "fmus")
     plant = d / "WmrPlant.fmu"
     if kind == "missing":
@@ -72,7 +63,7 @@ def test_bad_fmu_files_are_refused(tmp_path, fmu_dir, kind):
                     data = data.replace(b'modelIdentifier="WmrPlant"', b'modelIdentifier="Other"')
                 zout.writestr(item, data)
     out = tmp_path / "out"
-    proc = run_cli("--fmu-dir", str(d), "--stop-time", "1", "--out", str(out))
+    proc = run_py("--fmu-dir", str(d), "--stop-time", "1", "--out", str(out))
     assert proc.returncode == 2, proc.stderr
     assert "WmrPlant.fmu" in proc.stderr and "Traceback" not in proc.stderr
     assert not out.exists()
@@ -80,10 +71,10 @@ def test_bad_fmu_files_are_refused(tmp_path, fmu_dir, kind):
 
 # --- faults during a run ------------------------------------------------------------------
 @pytest.mark.slow
-def test_diverging_run_stops_with_the_fmu_time_and_log_others_complete(tmp_path):
+def test_diverging_run_stops_with_the_fmu_time_and_log_others_complete(tmp_path, run_py):
     out = tmp_path / "out"
     # K_v = 1e5 makes the sampled DOSM inner loop unstable: the plant leaves the plane within steps
-    proc = run_cli("--scenario", "paper-circle", "--set", "dosm.K_v=100000", "--stop-time", "2",
+    proc = run_py("--scenario", "paper-circle", "--set", "dosm.K_v=100000", "--stop-time", "2",
                    "--out", str(out))
     assert proc.returncode == 1
     assert "FMU 'plant'" in proc.stderr and "fmi2DoStep at t = " in proc.stderr
@@ -100,10 +91,9 @@ def test_diverging_run_stops_with_the_fmu_time_and_log_others_complete(tmp_path)
 # --- interruption ---------------------------------------------------------------------------
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_signal_closes_everything_and_reports(tmp_path, sig, code):
+def test_signal_closes_everything_and_reports(tmp_path, sig, code, run_py):
     out = tmp_path / "out"
-    proc = subprocess.Popen(RUN + ["--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = run_py.popen("--out", str(out))
     deadline = time.time() + 120
     while time.time() < deadline and not list(out.glob("*.rrd")):
         time.sleep(0.2)
@@ -120,10 +110,10 @@ def test_signal_closes_everything_and_reports(tmp_path, sig, code):
 
 # --- determinism -----------------------------------------------------------------------------
 @pytest.mark.slow
-def test_two_runs_give_equal_recordings_and_metrics(tmp_path):
+def test_two_runs_give_equal_recordings_and_metrics(tmp_path, run_py):
     outs = [tmp_path / "a", tmp_path / "b"]
     for o in outs:
-        assert run_cli("--scenario", "paper-circle", "--stop-time", "2", "--out", str(o)).returncode == 0
+        assert run_py("--scenario", "paper-circle", "--stop-time", "2", "--out", str(o)).returncode == 0
     for f in sorted(p.name for p in outs[0].glob("*.rrd")):
         cmp = subprocess.run([RERUN, "rrd", "compare", str(outs[0] / f), str(outs[1] / f)],
                              capture_output=True, text=True, env=ENV)

@@ -16,18 +16,15 @@ from cosim.metrics import METRIC_KEYS
 from cosim.recording import read_series
 
 ROOT = Path(__file__).resolve().parent.parent
-RUN = [sys.executable, str(ROOT / "cosim" / "run.py")]
 RERUN = Path(sys.executable).with_name("rerun")
 
 
-def run_cli(*args, cwd=ROOT):
-    return subprocess.run(RUN + list(args), capture_output=True, text=True, cwd=cwd, timeout=600)
 
 
 @pytest.fixture(scope="module")
-def short_run(tmp_path_factory):
+def short_run(tmp_path_factory, run_py):
     out = tmp_path_factory.mktemp("runs") / "short"
-    proc = run_cli("--stop-time", "2", "--out", str(out), "--no-progress")
+    proc = run_py("--stop-time", "2", "--out", str(out), "--no-progress")
     assert proc.returncode == 0, proc.stderr
     return out, proc
 
@@ -91,18 +88,18 @@ def test_reproduction_doc(short_run, tmp_path):
     (["--set", "asmc.k3=-1"], "k3"),
     (["--fmu-dir", "/nonexistent-fmus"], "missing"),
 ])
-def test_bad_input_exits_2_without_output(tmp_path, args, needle):
+def test_bad_input_exits_2_without_output(tmp_path, args, needle, run_py):
     out = tmp_path / "out"
-    proc = run_cli(*args, "--out", str(out))
+    proc = run_py(*args, "--out", str(out))
     assert proc.returncode == 2, proc.stderr
     assert needle in proc.stderr and "Traceback" not in proc.stderr
     assert not out.exists()
 
 
-def test_scenario_syntax_error_names_file_and_line(tmp_path):
+def test_scenario_syntax_error_names_file_and_line(tmp_path, run_py):
     bad = tmp_path / "bad.toml"
     bad.write_text("stop_time = 5\n[plant\nx0 = 1\n")
-    proc = run_cli("--scenario", str(bad), "--out", str(tmp_path / "o"))
+    proc = run_py("--scenario", str(bad), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2
     assert "bad.toml" in proc.stderr and "line 2" in proc.stderr and "Traceback" not in proc.stderr
 

@@ -1,0 +1,35 @@
+"""Build everything a user or another FMI tool needs: ``python cosim/build.py [--out build/fmus]``.
+
+The FMUs come from ``fmu_src.build`` (which knows nothing of the master); beside the FMU
+folder this writes the SSP of the closed loop (``WmrClosedLoop.ssp``, cosim/ssp.py) and the
+FMI Cross-Check files (``cross-check/``, cosim/cross_check.py), both made by running the
+FMUs just built.  Console script: ``wmr-build``.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Optional, Sequence
+
+from fmu_src import build as fmu_build
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    ap = argparse.ArgumentParser(prog="wmr-build", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=fmu_build.DEFAULT_OUT,
+                    help="FMU folder (default build/fmus); the SSP and cross-check files go beside it")
+    ap.add_argument("--fmus-only", action="store_true", help="build the FMUs only")
+    args = ap.parse_args(argv)
+    for name, path in fmu_build.build(args.out).items():
+        print(f"{name}: {path}")
+    if not args.fmus_only:
+        from cosim.cross_check import write_cross_check
+        from cosim.ssp import write_ssp
+        print(f"SSP: {write_ssp(args.out)}")
+        cc = write_cross_check(args.out)
+        print(f"cross-check: {Path(args.out).parent / 'cross-check'} ({', '.join(cc)})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
