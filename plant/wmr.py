@@ -12,6 +12,7 @@ from typing import Tuple
 
 from plant.params import param
 from plant.robot import WmrParams, coriolis_gain, mass_matrix, slip_gains
+from plant.sensors import Sensors, saturate
 
 ONSET_DROP = 0
 ONSET_IMPULSE = 1
@@ -23,12 +24,16 @@ OUTPUT_NAMES = (
     "x_dot", "y_dot", "theta_dot", "x_ddot", "y_ddot", "theta_ddot",
     "v", "omega",
     "gamma_dot_R", "gamma_dot_L", "eta_dot", "tau_d_R", "tau_d_L",
+    "tau_applied_R", "tau_applied_L", "x_true", "y_true", "theta_true",
 )
+# The measured outputs (the first 15) go through plant/sensors.py; the rest are the truth.
+N_MEASURED = 15
 OUTPUT_UNITS = (
     "m", "m", "rad", "rad", "rad", "rad/s", "rad/s",
     "m/s", "m/s", "rad/s", "m/s2", "m/s2", "rad/s2",
     "m/s", "rad/s",
     "m/s", "m/s", "m/s", "N.m", "N.m",
+    "N.m", "N.m", "m", "m", "rad",
 )
 OUTPUT_DOCS = (
     "x of the axle centre M, world frame", "y of the axle centre M, world frame", "heading",
@@ -41,6 +46,11 @@ OUTPUT_DOCS = (
     "lateral slip rate acting along the axle, eq (28)",
     "input disturbance torque acting on the right wheel, eq (27)",
     "input disturbance torque acting on the left wheel, eq (27)",
+    "torque the right motor applies (after tau_limit and motor_lag)",
+    "torque the left motor applies (after tau_limit and motor_lag)",
+    "true x of M (x is what the pose sensor reports)",
+    "true y of M (y is what the pose sensor reports)",
+    "true heading (theta is what the heading sensor reports)",
 )
 
 
@@ -70,6 +80,22 @@ class PlantParams(WmrParams):
     slip_ramp_time: float = param(0.05, "s", "ramp length when slip_onset = 2", lo=0.0, lo_open=True)
     n_substeps: int = param(1, "1", "RK4 substeps per communication step",
                             lo=1, hi=100000, integer=True)
+    # --- the lab: actuators and sensors (plant/sensors.py); all off by default --------------
+    tau_limit: float = param(0.0, "N.m", "limit of the applied torque per wheel; 0 = no limit", lo=0.0)
+    motor_lag: float = param(0.0, "s", "time constant of the lag from commanded to applied torque; 0 = none",
+                             lo=0.0)
+    noise_seed: int = param(0, "1", "seed of the sensor noise (deterministic per seed)",
+                            lo=0, hi=2 ** 31 - 1, integer=True)
+    sigma_pose: float = param(0.0, "m", "standard deviation of the noise on the measured x, y", lo=0.0)
+    sigma_theta: float = param(0.0, "rad", "standard deviation of the noise on the measured theta", lo=0.0)
+    sigma_vel: float = param(0.0, "m/s", "standard deviation of the noise on x_dot, y_dot, v", lo=0.0)
+    sigma_omega: float = param(0.0, "rad/s", "standard deviation of the noise on theta_dot, omega", lo=0.0)
+    sigma_acc: float = param(0.0, "m/s2", "standard deviation of the noise on x_ddot, y_ddot (m/s2), "
+                             "theta_ddot (rad/s2)", lo=0.0)
+    encoder_cpr: int = param(0, "1", "encoder counts per wheel revolution; 0 = ideal wheel angles and speeds",
+                             lo=0, hi=10 ** 9, integer=True)
+    sensor_period: float = param(0.0, "s", "sample period of the sensors, which hold their values in "
+                                 "between; 0 = every communication step", lo=0.0)
 
 
 def disturbance(t: float, p: PlantParams) -> Tuple[float, float]:
@@ -150,6 +176,26 @@ def derivatives(t, s, tau_R, tau_L, model: WmrModel, p: PlantParams):
     return ds, (x_ddot, y_ddot, om_dot), (v, om), (gr, gl, eta), (tdr, tdl)
 
 
+def lag_derivatives(t, s, u_R, u_L, model, p):
+    """The body of eqs (1)-(3) driven by the lag states s[7:9], the applied torques (N.m),
+    which follow the saturated commands u with time constant motor_lag."""
+    ds = derivatives(t, s[:7], s[7], s[8], model, p)[0]
+    T = p.motor_lag
+    return ds + ((u_R - s[7]) / T, (u_L - s[8]) / T)
+
+
+def rk4_lag_step(t, s, dt, u_R, u_L, model, p):
+    """One RK4 step of the body with the motor lag states appended (9 states)."""
+    k1 = lag_derivatives(t, s, u_R, u_L, model, p)
+    h2 = 0.5 * dt
+    k2 = lag_derivatives(t + h2, tuple(si + h2 * ki for si, ki in zip(s, k1)), u_R, u_L, model, p)
+    k3 = lag_derivatives(t + h2, tuple(si + h2 * ki for si, ki in zip(s, k2)), u_R, u_L, model, p)
+    k4 = lag_derivatives(t + dt, tuple(si + dt * ki for si, ki in zip(s, k3)), u_R, u_L, model, p)
+    w = dt / 6.0
+    return tuple(si + w * (a + 2.0 * b_ + 2.0 * c + d)
+                 for si, a, b_, c, d in zip(s, k1, k2, k3, k4))
+
+
 def rk4_step(t, s, dt, tau_R, tau_L, model, p):
     """One classical RK4 step of length dt (s) with the torques held."""
     k1 = derivatives(t, s, tau_R, tau_L, model, p)[0]
@@ -171,15 +217,20 @@ class Plant:
     def __init__(self, p: PlantParams = PlantParams()):
         self.p = p
         self.model = WmrModel(p)
+        self.sensors = Sensors(p)
         self.reset()
 
     def reset(self, t0: float = 0.0) -> None:
         p = self.p
         self.t = t0
         self.state = (p.x0, p.y0, p.theta0, 0.0, 0.0, 0.0, 0.0)
-        self.tau = (0.0, 0.0)
+        self.tau = (0.0, 0.0)        # applied torques (N.m): held input, or the lag states
         # the onset impulse (notes item 7) is applied once, when a substep first reaches slip_t_on
         self.impulse_done = not (p.slip_on and p.slip_onset == ONSET_IMPULSE) or t0 > p.slip_t_on
+        truth = self._truth()
+        self.sensors.reset(truth)
+        self.t_sample = t0
+        self.y = tuple(self.sensors.measure(truth, None)[:N_MEASURED]) + truth[N_MEASURED:]
 
     def _apply_impulse(self) -> None:
         """Momentum jump M dv = -(Q d(gamma_dot) + G d(eta_dot)) of the slip step (notes item 7)."""
@@ -194,39 +245,65 @@ class Plant:
         self.impulse_done = True
 
     def step(self, t: float, h: float, tau_R: float, tau_L: float) -> None:
-        """Advance from t to t + h (s) with the torques (N.m) held, RK4 with n_substeps."""
-        n = self.p.n_substeps
+        """Advance from t to t + h (s) with the commanded torques (N.m) held, RK4 with
+        n_substeps; the motors apply them through tau_limit and motor_lag."""
+        p = self.p
+        n = p.n_substeps
         dt = h / n
         s = self.state
+        if p.tau_limit > 0.0:
+            tau_R, tau_L = saturate(tau_R, p.tau_limit), saturate(tau_L, p.tau_limit)
+        lag = p.motor_lag > 0.0
+        if lag:
+            s = s + self.tau
         for i in range(n):
             ti = t + i * dt
-            if not self.impulse_done and ti + dt > self.p.slip_t_on:
-                self.state = s
+            if not self.impulse_done and ti + dt > p.slip_t_on:
+                self.state = s[:7]
                 self._apply_impulse()
-                s = self.state
-            s = rk4_step(ti, s, dt, tau_R, tau_L, self.model, self.p)
-        self.state = s
+                s = self.state + s[7:]
+            if lag:
+                s = rk4_lag_step(ti, s, dt, tau_R, tau_L, self.model, p)
+            else:
+                s = rk4_step(ti, s, dt, tau_R, tau_L, self.model, p)
+        self.state = s[:7]
         self.t = t + h
-        self.tau = (tau_R, tau_L)
+        self.tau = s[7:] if lag else (tau_R, tau_L)
+        truth = self._truth()
+        if p.sensor_period <= 0.0 or self.t - self.t_sample >= p.sensor_period * (1.0 - 1e-9):
+            meas = self.sensors.measure(truth, self.t - self.t_sample)[:N_MEASURED]
+            self.t_sample = self.t
+        else:
+            meas = self.y[:N_MEASURED]   # the sensors hold their last sample
+        self.y = tuple(meas) + truth[N_MEASURED:]
 
-    def outputs(self) -> Tuple[float, ...]:
-        """Sensor values at the current time, in OUTPUT_NAMES order.
+    def _truth(self) -> Tuple[float, ...]:
+        """True values at the current time, in OUTPUT_NAMES order.
 
-        Accelerations use the torques held over the last step: an accelerometer read at
+        Accelerations use the torques applied over the last step: an accelerometer read at
         the sample has not yet seen the torque the controller is about to apply.
         """
         ds, acc, vw, sl, td = derivatives(self.t, self.state, self.tau[0], self.tau[1],
                                           self.model, self.p)
         x, y, th, pr, pl, wr, wl = self.state
         return (x, y, th, pr, pl, wr, wl, ds[0], ds[1], ds[2], acc[0], acc[1], acc[2],
-                vw[0], vw[1], sl[0], sl[1], sl[2], td[0], td[1])
+                vw[0], vw[1], sl[0], sl[1], sl[2], td[0], td[1], self.tau[0], self.tau[1], x, y, th)
+
+    def outputs(self) -> Tuple[float, ...]:
+        """Output values at the current time, in OUTPUT_NAMES order: the first N_MEASURED
+        as the sensors report them (equal to the truth with ideal sensors), then the truth."""
+        return self.y
 
     def get_state(self):
         return {"t": self.t, "state": list(self.state), "tau": list(self.tau),
-                "impulse_done": self.impulse_done}
+                "impulse_done": self.impulse_done, "t_sample": self.t_sample, "y": list(self.y),
+                "sensors": self.sensors.get_state()}
 
     def set_state(self, st) -> None:
         self.t = float(st["t"])
         self.state = tuple(float(v) for v in st["state"])
         self.tau = tuple(float(v) for v in st["tau"])
         self.impulse_done = bool(st["impulse_done"])
+        self.t_sample = float(st["t_sample"])
+        self.y = tuple(float(v) for v in st["y"])
+        self.sensors.set_state(st["sensors"])
