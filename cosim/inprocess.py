@@ -3,7 +3,8 @@
 The reference for tests and benchmarks: the FMU co-simulation must reproduce it.
 Order per step k (t_k = t0 + k h), the same as the master's Gauss-Seidel order:
 the controller samples the plant outputs at t_k and computes tau_k, then the plant
-integrates [t_k, t_k+1] with tau_k held.
+integrates [t_k, t_k+1] with tau_k held.  With a controller period of m steps the
+controller samples only when k % m == 0 and tau holds for m plant steps.
 """
 from __future__ import annotations
 
@@ -26,16 +27,20 @@ def make_controller(kind: str, overrides: Optional[Dict] = None):
 
 def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, stop_time: float = 40.0,
                     step: float = 1e-3, plant: Optional[Dict] = None,
-                    ctrl: Optional[Dict] = None, t0: float = 0.0) -> Dict[str, np.ndarray]:
+                    ctrl: Optional[Dict] = None, t0: float = 0.0,
+                    controller_period: Optional[float] = None) -> Dict[str, np.ndarray]:
     """Simulate and return arrays: time, plant outputs, tau_R, tau_L and the diagnostics.
 
     ``trajectory`` (a built-in curve id) overrides the controller's own ``trajectory``.
+    ``controller_period`` (s, a multiple of step): the controller samples every that
+    many seconds and its torque holds in between, the master's multirate schedule.
     """
     pl = Plant(PlantParams.from_dict(plant or {}))
     pl.reset(t0)
     law = make_controller(controller, ctrl)
     ref_fn = BUILTIN[law.p.trajectory if trajectory is None else trajectory]
     n = int(round((stop_time - t0) / step))
+    every = 1 if controller_period is None else int(round(controller_period / step))
     diag_names = tuple(law.diag)
     rows = np.empty((n + 1, len(OUTPUT_NAMES)))
     taus = np.empty((n + 1, 2))
@@ -43,10 +48,10 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
     for k in range(n + 1):
         t = t0 + k * step
         y = pl.outputs()
-        if k < n:
+        if k < n and k % every == 0:
             # no sample at the final point: the torque of the last period is shown, as the master does
             m = Measurement(*[y[i] for i in _MEAS_IDX])
-            tau = law.step(t, step, m, ref_fn(t))
+            tau = law.step(t, every * step, m, ref_fn(t))
         rows[k] = y
         taus[k] = tau
         dg = law.diag

@@ -19,6 +19,14 @@ Orderings, and what each FMU sees at the communication point t_k:
 The recorded row at t_k holds what the last FMU in the order integrates over
 [t_k, t_k+1] (the other FMUs' outputs as it reads them) and the last FMU's own
 outputs at t_k.
+
+Multirate: an instance with a ``period`` (s, a whole multiple m of the base step h)
+steps only at the base steps k with k % m == 0, over m h, and its outputs hold in
+between.  Gauss-Seidel: the others read its newest outputs at once (a digital
+controller whose torque, computed from the sample at t_k, acts over [t_k, t_k + m h]).
+Jacobi follows libcosim's fixed-step algorithm: a value crosses a connection only at the
+base steps that are multiples of the lcm of both ends' factors, after both have stepped,
+so a controller at period m h acts on its sample one period later.
 """
 from __future__ import annotations
 
@@ -63,6 +71,7 @@ class FmuInstance:
     name: str
     path: Path
     parameters: Dict[str, float] = field(default_factory=dict)
+    period: Optional[float] = None   # s; None = the base step (see the module docstring)
 
 
 @dataclass(frozen=True)
@@ -169,6 +178,20 @@ def check_fmu_file(path: Path):
     return md
 
 
+def decimation_factor(inst: FmuInstance, step: float) -> int:
+    """m with period = m * step for an instance (1 without a period); ValueError otherwise."""
+    if inst.period is None:
+        return 1
+    per = inst.period
+    if not (isinstance(per, (int, float)) and math.isfinite(per) and per > 0.0):
+        raise ValueError(f"FMU '{inst.name}': period {per!r} must be a positive number of seconds")
+    m = round(per / step)
+    if m < 1 or abs(m * step - per) > 1e-9 * max(per, step):
+        raise ValueError(f"FMU '{inst.name}': period {per!r} s is not a whole multiple (>= 1) of "
+                         f"the base step {step!r} s: allowed are {step!r}, {2 * step!r}, {3 * step!r} ...")
+    return int(m)
+
+
 class Master:
     """Fixed-step master. Use as a context manager, or call close() in a finally."""
 
@@ -184,6 +207,7 @@ class Master:
         self._own_tmp = workdir is None
         self.units: Dict[str, _Unit] = {}
         self.k = 0
+        self.factors = {inst.name: decimation_factor(inst, self.step) for inst in instances}
         try:
             descriptions = {}
             unzip = {}
@@ -281,8 +305,10 @@ class Master:
         self.signal_names = [f"{nm}.{o}" for nm in names for o in self.units[nm].outputs]
         self.values = np.zeros(n)
         base = self.values.ctypes.data
+        conns_of = {}
         for nm in names:
             u = self.units[nm]
+            conns_of[nm] = [c for c in self.connections if c.dst == nm]
             u.n_out = len(u.outputs)
             u.out_vr = (fmi2ValueReference * u.n_out)(*[u.vars[o].valueReference for o in u.outputs])
             u.out_ptr = ctypes.cast(base + 8 * offs[nm], ctypes.POINTER(fmi2Real))
@@ -300,8 +326,26 @@ class Master:
             u.comp = u.slave.component
         for u in self.units.values():
             self._get_outputs(u, self.start)
+            u.every = self.factors[u.name]
+            # lcm of both ends' factors per input connection: when Jacobi transfers it
+            u.lcms = np.array([math.lcm(self.factors[c.src], u.every) for c in conns_of[u.name]],
+                              dtype=np.int64)
+        self.multirate = any(f != 1 for f in self.factors.values())
         self._order = list(self.units.values())  # the stepping order: the system's order
+        self._latch_inputs(0)
         self.k = 0
+
+    def _latch_inputs(self, k: int) -> None:
+        """Jacobi: copy into each input the source outputs whose connection transfers at k."""
+        vals = self.values
+        for u in self.units.values():
+            if not u.n_in:
+                continue
+            if not self.multirate:
+                u.in_np[:] = vals[u.gather]
+            else:
+                due = (k % u.lcms) == 0
+                u.in_np[due] = vals[u.gather[due]]
 
     def _get_outputs(self, u: _Unit, t: float) -> None:
         st = u.f_get(u.comp, u.out_vr, u.n_out, u.out_ptr)
@@ -322,6 +366,7 @@ class Master:
             self._initialize_unit(u)
         for u in self.units.values():
             self._get_outputs(u, self.start)
+        self._latch_inputs(0)
         self.k = 0
 
     # --- stepping ---------------------------------------------------------------
@@ -335,7 +380,9 @@ class Master:
         h = self.step
         vals = self.values
         units = self._order
-        if self.order == "jacobi":
+        if self.multirate:
+            self._do_step_multirate(t, h, row)
+        elif self.order == "jacobi":
             if row is not None:
                 row[:] = vals
             for u in units:
@@ -362,6 +409,35 @@ class Master:
                 if st > 1:
                     self._fail(u, "fmi2GetReal", st, t + h)
         self.k += 1
+
+    def _do_step_multirate(self, t: float, h: float, row: Optional[np.ndarray]) -> None:
+        """One base step with decimation factors (module docstring); k is not advanced here."""
+        k, vals, units = self.k, self.values, self._order
+        due = [u for u in units if k % u.every == 0]
+        if self.order == "jacobi":
+            if row is not None:
+                row[:] = vals
+            for u in due:
+                if u.n_in:
+                    st = u.f_set(u.comp, u.in_vr, u.n_in, u.in_vals)
+                    if st > 1:
+                        self._fail(u, "fmi2SetReal", st, t)
+            for u in due:
+                self._step_unit(u, t, u.every * h)
+            for u in units:
+                if (k + 1) % u.every == 0:
+                    self._get_outputs(u, t + h)
+            self._latch_inputs(k + 1)
+            return
+        last = units[-1]
+        for u in units:
+            if u is last and row is not None:
+                row[:] = vals
+            if k % u.every:
+                continue
+            self._set_inputs(u, vals, t)
+            self._step_unit(u, t, u.every * h)
+            self._get_outputs(u, t + u.every * h)
 
     def _set_inputs(self, u: _Unit, vals: np.ndarray, t: float) -> None:
         if u.n_in:

@@ -9,7 +9,7 @@ import numpy as np
 METRIC_KEYS = (
     "max_error_after_10s_m", "max_ex_after_2s_m", "settle_time_5cm_s", "peak_torque_Nm",
     "peak_torque_after_4s_Nm", "torque_ripple_rms_after_4s_Nm", "torque_tv_per_s",
-    "peak_torque_2_to_4s_Nm",
+    "peak_torque_2_to_4s_Nm", "saturated_fraction",
 )
 
 
@@ -39,9 +39,31 @@ def settle_time(t: np.ndarray, err: np.ndarray, band: float) -> Optional[float]:
     return float(t[last + 1])
 
 
+def true_error(t: np.ndarray, x_true: np.ndarray, y_true: np.ndarray, trajectory: int):
+    """(e_x, e_y): the reference curve minus the TRUE position of M (m), at the times t (s).
+
+    The controllers' own e_x, e_y use the measured pose, noisy in the lab scenarios, and
+    hold between controller samples; the metrics judge where the robot really is.
+    """
+    from controller.reference import BUILTIN
+    fn = BUILTIN[trajectory]
+    ref = np.array([fn(ti)[:2] for ti in np.asarray(t, dtype=float).tolist()]).reshape(-1, 2)
+    return ref[:, 0] - x_true, ref[:, 1] - y_true
+
+
+def saturated_fraction(tau_R: np.ndarray, tau_L: np.ndarray, tau_limit: float) -> float:
+    """Share of samples at which either commanded torque is at or beyond tau_limit (N.m);
+    0 without a limit."""
+    if tau_limit <= 0.0 or len(tau_R) == 0:
+        return 0.0
+    at = (np.abs(tau_R) >= tau_limit) | (np.abs(tau_L) >= tau_limit)
+    return float(np.mean(at))
+
+
 def compute_metrics(t: np.ndarray, e_x: np.ndarray, e_y: np.ndarray, tau_R: np.ndarray,
-                    tau_L: np.ndarray, step: float) -> Dict[str, Optional[float]]:
-    """The metrics of metrics.json from the time (s), the error at M (m) and torques (N.m)."""
+                    tau_L: np.ndarray, step: float, tau_limit: float = 0.0) -> Dict[str, Optional[float]]:
+    """The metrics of metrics.json from the time (s), the error at M (m), the commanded
+    torques (N.m) and the plant's torque limit (N.m, 0 = none)."""
     t = np.asarray(t, dtype=float)
     err = np.hypot(e_x, e_y)
     taus = np.vstack([tau_R, tau_L])
@@ -70,14 +92,15 @@ def compute_metrics(t: np.ndarray, e_x: np.ndarray, e_y: np.ndarray, tau_R: np.n
         "torque_tv_per_s": tv,
         # the window in which the slips (28) start: the paper's "torque when disturbances act"
         "peak_torque_2_to_4s_Nm": _max_after(t[t < 4.0], abs_tau[t < 4.0], 2.0),
+        "saturated_fraction": saturated_fraction(tau_R, tau_L, tau_limit),
     }
 
 
-def run_metrics(t, e_x, e_y, tau_R, tau_L, step: float) -> Dict[str, Optional[float]]:
+def run_metrics(t, e_x, e_y, tau_R, tau_L, step: float, tau_limit: float = 0.0) -> Dict[str, Optional[float]]:
     """Every metric key, as a float or None: None where a metric does not exist, and all
     None when the signals are not finite (a diverged run has no meaningful figures)."""
     out: Dict[str, Optional[float]] = dict.fromkeys(METRIC_KEYS)
     if len(t) and all(np.all(np.isfinite(x)) for x in (e_x, e_y, tau_R, tau_L)):
-        for k, v in compute_metrics(t, e_x, e_y, tau_R, tau_L, step).items():
+        for k, v in compute_metrics(t, e_x, e_y, tau_R, tau_L, step, tau_limit).items():
             out[k] = None if v is None or not math.isfinite(v) else float(v)
     return out

@@ -36,6 +36,7 @@ TABLE_ROWS = (
     ("peak torque, t >= 4 s (N.m)", "peak_torque_after_4s_Nm", "{:.2f}"),
     ("torque ripple RMS, t >= 4 s (N.m)", "torque_ripple_rms_after_4s_Nm", "{:.3f}"),
     ("torque total variation (N.m/s)", "torque_tv_per_s", "{:.0f}"),
+    ("share of steps at tau_limit", "saturated_fraction", "{:.3f}"),
     ("steps", "steps", "{:d}"),
     ("wall time (s)", "wall_s", "{:.2f}"),
 )
@@ -57,6 +58,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--step", type=float, default=None,
                     help="communication step in s (default 1e-3; with --ssp, the SSP's step)")
     ap.add_argument("--stop-time", type=float, help="stop time in s (default: the scenario's)")
+    ap.add_argument("--controller-period", type=float, metavar="S",
+                    help="controller period in s, a whole multiple of --step (default: the "
+                         "scenario's controller_period, else the step)")
     ap.add_argument("--out", type=Path, default=Path("runs/latest"), help="output folder (default runs/latest)")
     ap.add_argument("--order", choices=ORDERS, default="gauss-seidel",
                     help="master ordering (default gauss-seidel; see cosim/master.py)")
@@ -119,6 +123,16 @@ def _check_times(step: float, stop: float, where: str) -> None:
     n = round(stop / step)
     if abs(n * step - stop) > 1e-9 * max(1.0, stop):
         raise UsageError(f"stop time {stop!r} s of {where} is not a whole number of steps of {step!r} s")
+
+
+def _check_period(period: Optional[float], step: float, where: str) -> None:
+    if period is None:
+        return
+    from cosim.master import FmuInstance, decimation_factor
+    try:
+        decimation_factor(FmuInstance("controller", Path("-"), period=period), step)
+    except ValueError as exc:
+        raise UsageError(f"controller_period of {where}: {exc}".replace("FMU 'controller': ", "")) from None
 
 
 def _check_out(out: Path) -> None:
@@ -258,6 +272,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             step = args.step
             stop = args.stop_time if args.stop_time is not None else sc.stop_time
             _check_times(step, stop, f"scenario {sc.name}")
+            if args.controller_period is not None:
+                sc.controller_period = args.controller_period
+            _check_period(sc.controller_period, step, f"scenario {sc.name}")
         _check_out(args.out)
         if args.fmu_dir is not None:
             _check_fmu_dir(args.fmu_dir, controllers)

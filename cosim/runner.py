@@ -13,7 +13,7 @@ import numpy as np
 from controller.common import ControllerParams
 from controller.reference import BUILTIN, FROM_INPUTS
 from cosim.master import Connection, CosimError, FmuInstance, Master
-from cosim.metrics import METRIC_KEYS, run_metrics
+from cosim.metrics import METRIC_KEYS, run_metrics, true_error
 from cosim.scenarios import Scenario
 from cosim.system import closed_loop
 
@@ -67,6 +67,22 @@ class RunResult:
         return d
 
 
+# what the metrics read: the controller's errors and torques, the plant's true pose
+METRIC_SIGNALS = ("e_x", "e_y", "tau_R", "tau_L", "x_true", "y_true")
+
+
+def metrics_of(arrays: Dict[str, np.ndarray], trajectory: int, step: float,
+               plant_params: Dict) -> Dict[str, Optional[float]]:
+    """Every metric of a run's arrays: the error of the TRUE pose against the reference
+    when the plant outputs it and the reference is a built-in curve (else the
+    controller's e_x, e_y), and the saturation share against the plant's tau_limit."""
+    e_x, e_y = arrays["e_x"], arrays["e_y"]
+    if trajectory != FROM_INPUTS and "x_true" in arrays:
+        e_x, e_y = true_error(arrays["time"], arrays["x_true"], arrays["y_true"], trajectory)
+    return run_metrics(arrays["time"], e_x, e_y, arrays["tau_R"], arrays["tau_L"], step,
+                       float(plant_params.get("tau_limit", 0.0)))
+
+
 def reference_path(trajectory: int, t0: float, t1: float, n: int = 2000) -> Optional[np.ndarray]:
     """The reference curve sampled for drawing, (n, 2) in m; None when it comes from inputs."""
     if trajectory == FROM_INPUTS:
@@ -96,11 +112,12 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
     try:
         if instances is None:
             # the system description of cosim/system.py, also behind the SSP
-            instances, connections = closed_loop(controller, fmu_dir, dict(scenario.plant), ctrl_params)
+            instances, connections = closed_loop(controller, fmu_dir, dict(scenario.plant), ctrl_params,
+                                                 controller_period=scenario.controller_period)
         with Master(instances, step, order=order, connections=connections) as master:
             master.initialize()
             names = [s.split(".", 1)[1] for s in master.signal_names]
-            wanted = names if keep_arrays else ["e_x", "e_y", "tau_R", "tau_L"]
+            wanted = names if keep_arrays else [n for n in METRIC_SIGNALS if n in names]
             idx = {n: names.index(n) for n in wanted}
             if out_dir is not None:
                 from cosim.recording import RunRecorder
@@ -155,8 +172,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
         arrays = {n: np.concatenate(v) for n, v in cols.items() if v}
         if res.simulated_s == 0.0:
             res.simulated_s = float(arrays["time"][-1])
-        res.metrics = run_metrics(arrays["time"], arrays["e_x"], arrays["e_y"],
-                                  arrays["tau_R"], arrays["tau_L"], step)
+        res.metrics = metrics_of(arrays, trajectory, step, scenario.plant)
         if keep_arrays:
             res.arrays = arrays
     else:

@@ -1,6 +1,8 @@
 """Scenarios as data: TOML files that set the run's times and any FMU parameter.
 
 A scenario file has optional top-level ``description``, ``stop_time`` (s), ``step`` (s),
+``controller_period`` (s, a whole multiple of the step: the controller FMU steps at that
+period and holds its torque in between; default the step),
 and tables ``[plant]`` (WmrPlant parameters), ``[controller]`` (parameters of whichever
 controller runs) and one table per controller of controller/registry.py, ``[asmc]``,
 ``[dosm]`` ... (parameters of that controller only).
@@ -24,7 +26,7 @@ DEFAULT_SCENARIOS = ("paper-circle", "paper-trifolium")
 # parameter tables a scenario (and --set) may hold: the plant, every controller, and
 # "controller" for parameters of whichever controller runs
 TABLES = ("plant", "controller", *registry.names())
-_TOP_KEYS = {"description", "stop_time", "step", *TABLES}
+_TOP_KEYS = {"description", "stop_time", "step", "controller_period", *TABLES}
 
 
 class ScenarioError(ValueError):
@@ -38,6 +40,7 @@ class Scenario:
     description: str = ""
     stop_time: float = 40.0
     step: Optional[float] = None
+    controller_period: Optional[float] = None
     plant: Dict[str, float] = field(default_factory=dict)
     controller: Dict[str, float] = field(default_factory=dict)
     per_controller: Dict[str, Dict[str, float]] = field(default_factory=dict)
@@ -116,6 +119,8 @@ def load(name_or_path: str) -> Scenario:
         sc.stop_time = _positive(where, "stop_time", data["stop_time"])
     if "step" in data:
         sc.step = _positive(where, "step", data["step"])
+    if "controller_period" in data:
+        sc.controller_period = _positive(where, "controller_period", data["controller_period"])
     for table in TABLES:
         values = data.get(table, {})
         if not isinstance(values, dict):

@@ -136,6 +136,12 @@ def build_ssd(instances: Sequence[FmuInstance], connections: Sequence[Connection
                     ET.SubElement(p, _q("ssv:Boolean"), {"value": _num(bool(value))})
                 else:
                     ET.SubElement(p, _q("ssv:String"), {"value": str(value)})
+        if inst.period is not None:
+            # libcosim's reader (ssp_parser.cpp) takes a component's step from this annotation
+            # and steps it every period / baseStepSize base steps
+            cann = ET.SubElement(ET.SubElement(comp, _q("ssd:Annotations")), _q("ssc:Annotation"),
+                                 {"type": OSP_ANNOTATION})
+            ET.SubElement(cann, _q("osp:StepSizeHint"), {"value": _num(float(inst.period))})
     if connections:
         cs = ET.SubElement(system, _q("ssd:Connections"))
         for c in connections:
@@ -186,7 +192,8 @@ def write_ssp_file(path: Path, root: ET.Element, fmus: Sequence[Path]) -> Path:
 
 def write_ssp(fmu_dir: Path, path: Optional[Path] = None, controller: str = "asmc", *,
               step: Optional[float] = None, stop_time: Optional[float] = None,
-              plant_params: Optional[Dict] = None, controller_params: Optional[Dict] = None) -> Path:
+              plant_params: Optional[Dict] = None, controller_params: Optional[Dict] = None,
+              controller_period: Optional[float] = None) -> Path:
     """Write the closed loop of cosim/system.py (case 1 by default) as an SSP; return its path.
 
     Default path: ``<fmu_dir>/../WmrClosedLoop.ssp`` (build/WmrClosedLoop.ssp for build/fmus).
@@ -194,7 +201,8 @@ def write_ssp(fmu_dir: Path, path: Optional[Path] = None, controller: str = "asm
     from cosim import system
     fmu_dir = Path(fmu_dir)
     path = Path(path) if path is not None else fmu_dir.parent / f"{system.SYSTEM_NAME}.ssp"
-    instances, connections = system.closed_loop(controller, fmu_dir, plant_params, controller_params)
+    instances, connections = system.closed_loop(controller, fmu_dir, plant_params, controller_params,
+                                                controller_period=controller_period)
     root = build_ssd(instances, connections, name=system.SYSTEM_NAME,
                      step=system.STEP if step is None else step,
                      stop=system.case1_stop_time() if stop_time is None else stop_time)
@@ -343,7 +351,12 @@ def read_ssp(path: Path, workdir: Optional[Path] = None) -> SspSystem:
                 fmu = wd / name / Path(source).name
                 fmu.parent.mkdir(parents=True, exist_ok=True)
                 fmu.write_bytes(data)
-                instances.append(FmuInstance(name, fmu, _bindings(comp, zf, where)))
+                period = None
+                for ann in comp.findall("ssd:Annotations/ssc:Annotation", NS):
+                    hint = ann.find("osp:StepSizeHint", NS) if ann.get("type") == OSP_ANNOTATION else None
+                    if hint is not None:
+                        period = _float(_attr(hint, "value", where), where)
+                instances.append(FmuInstance(name, fmu, _bindings(comp, zf, where), period=period))
                 connectors[name] = {c.get("name"): c.get("kind")
                                     for c in comp.findall("ssd:Connectors/ssd:Connector", NS)}
             if not instances:

@@ -54,18 +54,20 @@ def case1_stop_time() -> float:
 
 
 def closed_loop(controller: str, fmu_dir: Path, plant_params: Optional[Dict] = None,
-                controller_params: Optional[Dict] = None) -> Tuple[List[FmuInstance], List[Connection]]:
+                controller_params: Optional[Dict] = None, controller_period: Optional[float] = None
+                ) -> Tuple[List[FmuInstance], List[Connection]]:
     """The closed loop's instances (controller first) and connections (by equal names).
 
     ``plant_params`` / ``controller_params``: parameter values by name; None means the
-    paper's case 1, {} the FMUs' own defaults.
+    paper's case 1, {} the FMUs' own defaults.  ``controller_period`` (s): the controller
+    steps at that period (a multiple of the master's step), None = every step.
     """
     registry.get(controller)   # ValueError naming the known controllers
     case1 = case1_parameters(controller) if plant_params is None or controller_params is None else {}
     cp = dict(case1[CONTROLLER] if controller_params is None else controller_params)
     pp = dict(case1[PLANT] if plant_params is None else plant_params)
     fmu_dir = Path(fmu_dir)
-    instances = [FmuInstance(CONTROLLER, fmu_dir / fmu_file(controller), cp),
+    instances = [FmuInstance(CONTROLLER, fmu_dir / fmu_file(controller), cp, period=controller_period),
                  FmuInstance(PLANT, fmu_dir / fmu_file(PLANT), pp)]
     return instances, connect_by_name(instances, {i.name: check_fmu_file(i.path) for i in instances})
 
