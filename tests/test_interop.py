@@ -179,6 +179,39 @@ def test_libcosim_and_our_master_agree_on_case1(built):
     assert misaligned > 1e-4
 
 
+@pytest.fixture(scope="session")
+def ssp_5ms(built, tmp_path_factory):
+    """Case 1 with the controller at 5 ms (osp:StepSizeHint) on the 1 ms base step."""
+    from cosim.ssp import write_ssp
+    return write_ssp(built["fmus"], tmp_path_factory.mktemp("ssp5") / "mr.ssp", controller_period=0.005)
+
+
+def test_ssp_carries_the_controller_period_both_ways(ssp_5ms):
+    with read_ssp(ssp_5ms) as sy:
+        periods = {i.name: i.period for i in sy.instances}
+    assert periods == {system.CONTROLLER: 0.005, system.PLANT: None}
+
+
+@pytest.mark.slow
+def test_libcosim_and_our_master_agree_with_a_5ms_controller(ssp_5ms):
+    """Controller at 5 ms, plant at 1 ms, 10 s, Jacobi: libcosim (decimation factor 5 from the
+    StepSizeHint) and our multirate Jacobi agree within 1e-9 m; and the multirate schedule
+    matters: the 1 ms loop is centimetres away."""
+    n = 10_000
+    _, ours, _ = run_master(ssp_5ms, n * H, order="jacobi")
+    lc_t, theirs, _ = run_libcosim(ssp_5ms, n)
+    rows = lc_t // H_NS
+    diff = np.abs(ours[rows] - theirs)
+    assert diff.max() <= 1e-9, f"max |difference| {diff.max():.3g} at sample {diff.argmax() // 3}"
+
+
+@pytest.mark.slow
+def test_the_5ms_schedule_is_not_the_1ms_one(built, ssp_5ms):
+    _, fast, _ = run_master(built["ssp"], 2.0, order="jacobi")
+    _, slow, _ = run_master(ssp_5ms, 2.0, order="jacobi")
+    assert np.abs(fast - slow).max() > 1e-3
+
+
 @pytest.mark.slow
 def test_libcosim_reads_the_step_from_the_ssp_annotation(built):
     """Without a step_size argument libcosim takes 1 ms from osp:FixedStepAlgorithm."""
