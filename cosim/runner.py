@@ -68,17 +68,19 @@ class RunResult:
 
 
 # what the metrics read: the controller's errors and torques, the plant's true pose
-METRIC_SIGNALS = ("e_x", "e_y", "tau_R", "tau_L", "x_true", "y_true")
+METRIC_SIGNALS = ("tau_R", "tau_L", "x_true", "y_true", "x_Z", "y_Z", "x", "y")
 
 
 def metrics_of(arrays: Dict[str, np.ndarray], trajectory: int, step: float,
                plant_params: Dict) -> Dict[str, Optional[float]]:
     """Every metric of a run's arrays: the error of the TRUE pose against the reference
     when the plant outputs it and the reference is a built-in curve (else the
-    controller's e_x, e_y), and the saturation share against the plant's tau_limit."""
-    e_x, e_y = arrays["e_x"], arrays["e_y"]
+    controller's reference output x_Z, y_Z minus the pose it measured), and the saturation
+    share against the plant's tau_limit."""
     if trajectory != FROM_INPUTS and "x_true" in arrays:
         e_x, e_y = true_error(arrays["time"], arrays["x_true"], arrays["y_true"], trajectory)
+    else:
+        e_x, e_y = arrays["x_Z"] - arrays["x"], arrays["y_Z"] - arrays["y"]
     return run_metrics(arrays["time"], e_x, e_y, arrays["tau_R"], arrays["tau_L"], step,
                        float(plant_params.get("tau_limit", 0.0)))
 
