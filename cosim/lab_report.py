@@ -93,24 +93,41 @@ def _fmt(row: Dict, key: str, fmt: str) -> str:
 
 
 def verdicts(rows: List[Dict]) -> List[str]:
-    """Plain sentences: where the paper's ASMC stops working (judged against 5 cm and DOSM)."""
-    out = []
+    """Plain sentences: where the paper's ASMC stops working, judged against DOSM and 5 cm."""
     by = {(r["curve"], r["condition"], r["variant"]): r for r in rows}
+    paper = VARIANTS[0][0]
+    fails, worse, loose = [], [], []
     for curve in CURVES:
+        name = curve.replace("lab-", "")
         for label, _, _ in CONDITIONS:
-            a, d = by.get((curve, label, VARIANTS[0][0])), by.get((curve, label, "DOSM"))
+            a, d = by.get((curve, label, paper)), by.get((curve, label, "DOSM"))
             if a is None or d is None:
                 continue
             ea, ed = a.get("max_error_after_10s_m"), d.get("max_error_after_10s_m")
-            name = curve.replace("lab-", "")
+            where = f"{name}, {label}"
             if a["status"] != "ok" or ea is None:
-                out.append(f"{name}, {label}: the paper's ASMC fails ({a['status']}: {a['error'][:120]}).")
-            elif ea > 0.05:
-                out.append(f"{name}, {label}: the paper's ASMC does not track: {ea:.3f} m after 10 s "
-                           f"(DOSM {ed:.3f} m)" + (f", saturated {a['saturated_fraction']:.0%} of the time."
-                                                   if a.get("saturated_fraction") else "."))
+                fails.append(f"{where}: {a['status']} ({a['error'][:100]})")
+            elif (a.get("saturated_fraction") or 0.0) > 0.5:
+                fails.append(f"{where}: {ea:.3f} m after 10 s (DOSM {ed:.3f} m), the torque at its "
+                             f"limit {a['saturated_fraction']:.0%} of the time")
+            elif a["torque_ripple_rms_after_4s_Nm"] > 5.0 * d["torque_ripple_rms_after_4s_Nm"]:
+                fails.append(f"{where}: {ea:.3f} m (DOSM {ed:.3f} m) with a torque no motor gives: "
+                             f"ripple {a['torque_ripple_rms_after_4s_Nm']:.0f} N.m RMS (DOSM "
+                             f"{d['torque_ripple_rms_after_4s_Nm']:.1f}), peak {a['peak_torque_Nm']:.0f} N.m")
             elif ed is not None and ea > ed:
-                out.append(f"{name}, {label}: the paper's ASMC ({ea:.3f} m) is worse than DOSM ({ed:.3f} m).")
+                worse.append(f"{where}: {ea:.3f} m against DOSM's {ed:.3f} m, torque ripple "
+                             f"{a['torque_ripple_rms_after_4s_Nm']:.1f} N.m")
+            elif ea > 0.05:
+                r = a["torque_ripple_rms_after_4s_Nm"]
+                loose.append(f"{where}: {ea:.3f} m (DOSM {ed:.3f} m), ripple {r:.1f} N.m, peak "
+                             f"{a['peak_torque_Nm']:.0f} N.m")
+    out = []
+    if fails:
+        out.append("**It fails** (no convergence, or a torque no motor gives): " + "; ".join(fails) + ".")
+    if worse:
+        out.append("**It is worse than the DOSM baseline**: " + "; ".join(worse) + ".")
+    if loose:
+        out.append("**It leaves the 5 cm band** (still better than DOSM): " + "; ".join(loose) + ".")
     return out or ["The paper's ASMC tracks within 5 cm and better than DOSM under every condition."]
 
 
@@ -130,15 +147,15 @@ def render(rows: List[Dict]) -> str:
     by = {(r["curve"], r["condition"], r["variant"]): r for r in rows}
     for curve in CURVES:
         lines += ["", f"## {curve}", ""]
-        head = ["condition"] + [f"{v} {f}" for v, _, _ in VARIANTS for f, _, _ in FIGURES]
+        head = ["condition", "controller"] + [f for f, _, _ in FIGURES]
         lines.append("| " + " | ".join(head) + " |")
         lines.append("|" + "---|" * len(head))
         for label, _, _ in CONDITIONS:
-            cells = [label]
             for v, _, _ in VARIANTS:
                 r = by.get((curve, label, v))
-                cells += [_fmt(r, key, fmt) if r else "" for _, key, fmt in FIGURES]
-            lines.append("| " + " | ".join(cells) + " |")
+                if r is not None:
+                    lines.append("| " + " | ".join([label, v] + [_fmt(r, key, fmt) for _, key, fmt in FIGURES])
+                                 + " |")
     lines += ["", "Reproduce one row with `python cosim/run.py --scenario lab-circle` and `--set` / "
               "`--controller-period` to switch conditions off, e.g. the torque limit alone: "
               "`--controller-period 0.001 --set plant.sensor_period=0 --set plant.sigma_pose=0 ...`.", ""]
