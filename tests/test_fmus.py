@@ -379,9 +379,16 @@ def test_fmu_state_capabilities(fmus, name):
     assert cs.canBeInstantiatedOnlyOncePerProcess is False
 
 
+# the lab plant: its noise generator, encoder counts, lag states and sensor hold are state too
+LAB = {"sigma_pose": 0.002, "sigma_theta": 0.002, "sigma_vel": 0.02, "sigma_omega": 0.01,
+       "sigma_acc": 0.2, "encoder_cpr": 2048, "tau_limit": 20.0, "motor_lag": 0.01,
+       "sensor_period": 0.002, "noise_seed": 4}
+
+
+@pytest.mark.parametrize("lab", [False, True], ids=["ideal", "lab"])
 @pytest.mark.parametrize("kind", sorted(CONTROLLERS))
-def test_fmu_state_replay_is_bit_identical(fmus, loops, kind):
-    loop = loops(kind, "_orig")
+def test_fmu_state_replay_is_bit_identical(fmus, loops, kind, lab):
+    loop = loops(kind, "_orig" + ("_lab" if lab else ""), plant=LAB if lab else None)
     loop.run(5000)                                   # t = 5 s
     saved = []
     for inst in (loop.ctrl, loop.plant):
@@ -395,6 +402,8 @@ def test_fmu_state_replay_is_bit_identical(fmus, loops, kind):
     again = loop.run(5000)
     assert again == first                            # exact: every output of both FMUs, every step
     assert first[0][-1][loop.idx["x"]] != first[0][0][loop.idx["x"]]  # and the robot did move
+    noisy = first[0][-1][loop.idx["x"]] != first[0][-1][loop.idx["x_true"]]
+    assert noisy == lab                              # the lab variant did measure with noise
 
     # the same through serialization, into fresh instances initialized with other parameters:
     # only the deserialized state (which carries the parameters) can make them match
@@ -405,7 +414,7 @@ def test_fmu_state_replay_is_bit_identical(fmus, loops, kind):
         assert len(data) > 100
         blobs.append(data)
         check(inst.free_state(s), inst, "freeFMUstate")
-    fresh = Loop(fmus[CONTROLLERS[kind]], fmus["WmrPlant"], tag="_fresh",
+    fresh = Loop(fmus[CONTROLLERS[kind]], fmus["WmrPlant"], tag="_fresh" + ("_lab" if lab else ""),
                  ctrl_params={"trajectory": 4, "m_G": 12.0}, plant_params={"x0": 0.0, "m_G": 8.0})
     try:
         for inst, data in zip((fresh.ctrl, fresh.plant), blobs):
