@@ -47,6 +47,9 @@ class ModelAdapter(Fmi2Slave):
     INPUTS: Tuple = ()            # (name, unit, doc)
     OUTPUTS: Tuple = ()           # (name, unit, doc)
     DESCRIPTION = ""
+    # the Python that built the FMU ({"version": "3.11", "full_version", "soname"}): set in the
+    # entry script by fmu_src/build.py, declared in the modelDescription (to_xml)
+    PYTHON: Dict[str, str] = {}
 
     author = "wmr-asmc-cosim"
     license = "MIT"
@@ -382,6 +385,8 @@ class ModelAdapter(Fmi2Slave):
             children = list(root)
             pos = next(i for i, c in enumerate(children) if c.tag == "CoSimulation") + 1
             root.insert(pos, ud)
+        if self.PYTHON:
+            _declare_python(root, self.PYTHON)
         structure = root.find("ModelStructure")
         outputs = structure.find("Outputs")
         if outputs is not None:
@@ -392,6 +397,25 @@ class ModelAdapter(Fmi2Slave):
             for unk in outputs:
                 SubElement(init, "Unknown", index=unk.get("index"))
         return root
+
+
+TOOL_NAME = "wmr-asmc-cosim"          # the VendorAnnotations tool of our modelDescriptions
+LIBPYTHON_ENV = "WMR_FMU_LIBPYTHON"    # fmu_src/status_shim.c: the libpython to load instead
+
+
+def _declare_python(root: Element, py: Dict[str, str]) -> None:
+    """Say which Python the FMU needs: in the description, and as a vendor annotation
+    (before ModelVariables, as the FMI 2.0 and 3.0 schemas order it)."""
+    root.set("description", f"{root.get('description', '')}. Needs Python {py['version']} (built with "
+                            f"{py['full_version']}): a Python host's own interpreter, or in any other "
+                            f"host {py['soname']}, which the FMU loads itself (override: "
+                            f"{LIBPYTHON_ENV})")
+    va = Element("VendorAnnotations")
+    SubElement(SubElement(va, "Tool", name=TOOL_NAME), "Python", {
+        "version": py["version"], "builtWith": py["full_version"], "library": py["soname"],
+        "libraryVariable": LIBPYTHON_ENV})
+    pos = next(i for i, c in enumerate(list(root)) if c.tag == "ModelVariables")
+    root.insert(pos, va)
 
 
 def _closed_bounds(meta) -> Tuple:

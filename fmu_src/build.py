@@ -19,6 +19,7 @@ import re
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
@@ -53,6 +54,8 @@ def source_hash() -> str:
     """Hash of the bundled sources and of this build script (10 hex digits)."""
     import pythonfmu
     h = hashlib.sha256(pythonfmu.__version__.encode())
+    # the shim records the building Python: another interpreter makes other FMUs
+    h.update(repr(sorted(python_facts().items())).encode())
     for f in source_files() + [ROOT / "fmu_src" / "status_shim.c", Path(__file__).resolve()]:
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())
@@ -75,18 +78,70 @@ def _stage(dest: Path, pkg: str) -> Path:
     return root
 
 
-def compile_status_shim(dest: Path) -> Optional[Path]:
-    """Compile fmu_src/status_shim.c into dest (Linux); None, with a warning, without a compiler."""
+def libpython() -> Optional[Path]:
+    """This interpreter's shared libpython (full path), or None when it was built without
+    --enable-shared (then an FMU in a host without Python has to find one by searching)."""
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        return None
+    libdir = sysconfig.get_config_var("LIBDIR")
+    dirs = [libdir, sysconfig.get_config_var("LIBPL")]
+    if libdir and sysconfig.get_config_var("MULTIARCH"):
+        dirs.append(os.path.join(libdir, sysconfig.get_config_var("MULTIARCH")))
+    names = [sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY")]
+    for d in filter(None, dirs):
+        for n in filter(None, names):
+            if (Path(d) / n).is_file():
+                return Path(d) / n
+    return None
+
+
+def python_facts() -> dict:
+    """What the FMUs record of the Python that builds them: the minor version their code
+    is built and tested with, its shared library and its home (sys.base_prefix)."""
+    lib = libpython()
+    return {"version": f"{sys.version_info[0]}.{sys.version_info[1]}",
+            "full_version": sys.version.split()[0],
+            "library": str(lib) if lib else "",
+            "soname": lib.name if lib else f"libpython{sys.version_info[0]}.{sys.version_info[1]}.so.1.0",
+            "home": sys.base_prefix}
+
+
+def _c_string(text: str) -> str:
+    """A C string literal of text (octal escapes for anything but plain printable ASCII)."""
+    out = []
+    for b in text.encode():
+        c = chr(b)
+        out.append(c if 32 <= b < 127 and c not in '"\\?' else f"\\{b:03o}")
+    return '"' + "".join(out) + '"'
+
+
+def compile_status_shim(dest: Path, python: Optional[dict] = None) -> Optional[Path]:
+    """Compile fmu_src/status_shim.c into dest (Linux); None, with a warning, without a compiler.
+
+    The building Python's version, library and home (``python``: other values, as
+    python_facts() gives them) go in as WMR_PYTHON_VERSION, WMR_LIBPYTHON and
+    WMR_PYTHONHOME: what the shim loads in a host without Python."""
     if not sys.platform.startswith("linux"):
         return None
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if cc is None:
         print("warning: no C compiler: the FMUs keep pythonfmu's wrapper, which cannot report "
-              "fmi2Error (see fmu_src/status_shim.c)", file=sys.stderr)
+              "fmi2Error (see fmu_src/status_shim.c) and needs libpython preloaded outside Python",
+              file=sys.stderr)
         return None
+    py = python_facts() if python is None else python
+    if not py["library"]:
+        print(f"warning: {sys.executable} has no shared libpython (built without --enable-shared): "
+              f"in a host without Python the FMUs will search for {py['soname']}", file=sys.stderr)
+    facts = Path(dest) / "wmr_python.h"
+    facts.write_text("/* the Python that built the FMUs: written by fmu_src/build.py */\n"
+                     f"#define WMR_PYTHON_VERSION {_c_string(py['version'])}\n"
+                     f"#define WMR_LIBPYTHON {_c_string(py['library'])}\n"
+                     f"#define WMR_PYTHONHOME {_c_string(py['home'])}\n")
     out = Path(dest) / "status_shim.so"
-    subprocess.run([cc, "-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden", "-o", str(out),
-                    str(ROOT / "fmu_src" / "status_shim.c"), "-ldl"], check=True)
+    subprocess.run([cc, "-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden", "-include", str(facts),
+                    "-o", str(out), str(ROOT / "fmu_src" / "status_shim.c"), "-ldl", "-lpthread"],
+                   check=True)
     return out
 
 
@@ -116,6 +171,8 @@ def build(out_dir: Path = DEFAULT_OUT, names=None) -> dict:
     built = {}
     shim_dir = Path(tempfile.mkdtemp(prefix="wmr_shim_"))
     shim = compile_status_shim(shim_dir)
+    py = python_facts()
+    python_needed = {k: py[k] for k in ("version", "full_version", "soname")}
     for name in names or model_ids():
         with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as tmp:
             tmp = Path(tmp)
@@ -128,6 +185,7 @@ def build(out_dir: Path = DEFAULT_OUT, names=None) -> dict:
                 f"# the wrapper looks for this literal pattern to find the slave class\n"
                 f"class {name}(Fmi2Slave):\n"
                 f'    """{name} FMU (sources {digest})."""\n\n'
+                f"    PYTHON = {python_needed!r}\n\n"
                 f"    # a function defined here keeps this script's globals alive: pythonfmu 0.7's\n"
                 f"    # wrapper only borrows them, and a second instance crashed without it\n"
                 f"    def __init__(self, **kwargs):\n"

@@ -1,4 +1,4 @@
-"""The FMUs in other FMI tools: SSP, libcosim, a C host, the FMI cross-check files.
+"""The FMUs in other FMI tools: SSP, libcosim, the FMI cross-check files (C hosts: test_any_host.py).
 
 One session build runs ``python fmu_src/build.py --out <tmp>/fmus`` in a child process,
 as a user does; it writes the FMUs, ``<tmp>/WmrClosedLoop.ssp`` and ``<tmp>/cross-check``.
@@ -7,7 +7,6 @@ Tolerances (each stated where it is asserted):
 * 1e-9 m (and rad) between our master and libcosim, as the issue asks.  Both run the same
   FMU code in the same Jacobi order; what differs is only the time each passes to doStep
   (libcosim: integer ns converted to s; ours: k * h), a few ulp;
-* 1e-12 relative for the C host against our master (the same doubles go in: 17 digits);
 * 1e-9 relative for fmpy replaying a cross-check FMU alone: fmpy's doStep sizes are
   differences t_k+1 - t_k of its time grid, which differ from h by an ulp, and the ASMC's
   high gains (k3 = 485, a2 = 1e4) amplify that to ~1e-11 in the torques.
@@ -15,24 +14,19 @@ Tolerances (each stated where it is asserted):
 from __future__ import annotations
 
 import math
-import os
-import shutil
 import subprocess
 import sys
-import sysconfig
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
 
 from cosim import system
 from cosim.master import Master
 from cosim.ssp import NS, read_ssp, replace_parameters
 
 ROOT = Path(__file__).resolve().parent.parent
-C_HOST = Path(__file__).resolve().parent / "c_host" / "host.c"
 POSE = ("x", "y", "theta")
 H = system.STEP
 H_NS = 1_000_000  # libcosim's step, integer nanoseconds
@@ -206,95 +200,7 @@ def test_a_changed_parameter_binding_is_followed_by_both_masters(built, tmp_path
     assert np.abs(ours - base).max() > 0.5                # and the change mattered
 
 
-# --- 3. a C host ---------------------------------------------------------------------
-
-def _libpython() -> Path:
-    """The shared libpython of this interpreter, or skip with the reason."""
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        pytest.skip(f"{sys.executable} was built without --enable-shared: there is no libpython "
-                    "shared library to preload into a C host")
-    name = sysconfig.get_config_var("LDLIBRARY") or ""
-    dirs = [sysconfig.get_config_var(v) for v in ("LIBDIR", "LIBPL")]
-    multiarch = sysconfig.get_config_var("MULTIARCH")
-    if multiarch and sysconfig.get_config_var("LIBDIR"):
-        dirs.append(os.path.join(sysconfig.get_config_var("LIBDIR"), multiarch))
-    for d in filter(None, dirs):
-        for n in filter(None, (name, sysconfig.get_config_var("INSTSONAME"))):
-            p = Path(d) / n
-            if p.is_file():
-                return p
-    pytest.skip(f"no shared libpython ({name}) found in {', '.join(filter(None, dirs))}")
-
-
-@pytest.fixture(scope="session")
-def c_host(tmp_path_factory):
-    cc = shutil.which("cc")
-    if cc is None:
-        pytest.skip("no C compiler (cc) on this machine")
-    exe = tmp_path_factory.mktemp("c_host") / "host"
-    proc = subprocess.run([cc, "-std=c99", "-O1", "-Wall", "-Wextra", "-Werror", "-o", str(exe),
-                           str(C_HOST), "-ldl"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
-
-
-def test_c_host_gives_the_torques_of_our_master(built, c_host, tmp_path):
-    """A C program drives AsmcController.so through 20 steps of recorded plant outputs."""
-    libpython = _libpython()
-    n = 20
-    cparams = {"trajectory": 1, "k3": 600.0}    # an Integer and a (non-default) Real parameter
-    instances, connections = system.closed_loop("asmc", built["fmus"], None, cparams)
-    with Master(instances, H, connections=connections, order="gauss-seidel") as m:
-        m.initialize()
-        blocks = []
-        m.run(n * H, on_block=lambda t, r: blocks.append(r.copy()))
-        names = list(m.signal_names)
-    rows = np.concatenate(blocks)
-    # Gauss-Seidel [controller, plant]: row k holds the plant outputs at t_k that the
-    # controller sampled, and the torque tau_k it computed from them (held over the step)
-    fmu = built["fmus"] / "AsmcController.fmu"
-    md = read_model_description(str(fmu))
-    var = {v.name: v for v in md.modelVariables}
-    inputs = [v.name for v in md.modelVariables if v.causality == "input"]
-    src = {c.dst_var: names.index(f"{c.src}.{c.src_var}") for c in connections if c.dst == system.CONTROLLER}
-    csv = tmp_path / "plant_outputs.csv"
-    lines = ["time," + ",".join(inputs)]
-    for k in range(n):
-        vals = [rows[k, src[i]] if i in src else float(var[i].start or 0.0) for i in inputs]
-        lines.append(",".join([repr(k * H)] + [repr(float(v)) for v in vals]))
-    csv.write_text("\n".join(lines) + "\n")
-    unzipped = Path(extract(str(fmu), unzipdir=str(tmp_path / "AsmcController")))
-    mid = md.coSimulation.modelIdentifier
-    job = [f"lib {unzipped / 'binaries' / 'linux64' / (mid + '.so')}", f"guid {md.guid}",
-           f"resources {(unzipped / 'resources').as_uri()}", "name asmc_in_c", f"step {H!r}",
-           f"csv {csv}"]
-    job += [f"{'int' if var[p].type == 'Integer' else 'real'} {var[p].valueReference} {v!r}"
-            for p, v in cparams.items()]
-    job += [f"input {var[i].valueReference} {i}" for i in inputs]
-    job += [f"output {var[o].valueReference} {o}" for o in ("tau_R", "tau_L")]
-    (tmp_path / "job.txt").write_text("\n".join(job) + "\n")
-    # no PYTHONPATH, no site-packages: the FMU needs the standard library and what it bundles
-    env = {"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "LD_PRELOAD": str(libpython),
-           "PYTHONHOME": sys.base_prefix, "PYTHONNOUSERSITE": "1"}
-    proc = subprocess.run([str(c_host), str(tmp_path / "job.txt")], capture_output=True, text=True,
-                          env=env, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    out = np.array([[float(x) for x in line.split(",")] for line in proc.stdout.splitlines()[1:]])
-    assert out.shape == (n, 3), proc.stdout
-    assert np.array_equal(out[:, 0], H * np.arange(n))
-    ref = rows[:n][:, [names.index("controller.tau_R"), names.index("controller.tau_L")]]
-    assert np.all(np.abs(ref) > 1.0)           # real torques, not zeros
-    rel = np.abs(out[:, 1:] - ref) / np.abs(ref)
-    assert rel.max() <= 1e-12, rel.max()
-
-    # and without the preloaded libpython the wrapper cannot load: the documented requirement
-    bare = {k: v for k, v in env.items() if k != "LD_PRELOAD"}
-    proc = subprocess.run([str(c_host), str(tmp_path / "job.txt")], capture_output=True, text=True,
-                          env=bare, timeout=120)
-    assert proc.returncode != 0 and "_Py_NoneStruct" in proc.stderr, proc.stderr
-
-
-# --- 4. FMI cross-check files --------------------------------------------------------
+# --- 3. FMI cross-check files --------------------------------------------------------
 
 def test_cross_check_files_pass_fmpys_validation(built):
     """fmpy's vendor-repository validation: layout, modelDescription, _ref.opt, CSVs, sizes."""

@@ -1,9 +1,11 @@
 /*
  * A minimal FMI 2.0 co-simulation host in C, with no Python and no FMI headers: it proves
- * that the FMUs run in a non-Python host.  Used by tests/test_interop.py.
+ * that the FMUs run in a non-Python host.  Used by tests/test_any_host.py.
  *
  *   cc -std=c99 -O1 -o host host.c -ldl
- *   LD_PRELOAD=<libpython3.x.so> PYTHONHOME=<prefix> ./host JOB
+ *   ./host JOB
+ *
+ * Nothing else is needed: the FMU's binary (fmu_src/status_shim.c) loads libpython itself.
  *
  * JOB is a text file, one directive a line (value references come from the FMU's
  * modelDescription.xml; this host reads no XML):
