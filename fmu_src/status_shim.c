@@ -336,10 +336,18 @@ static int ensure_python(const fmi2CallbackFunctions *cb, fmi2String name, int v
     }
     if (is_init()) return 0; /* a running interpreter: nothing to set up */
 
-    /* the wrapper will call Py_Initialize: make sure it finds a standard library */
+    /* Start the interpreter here rather than in the wrapper: every FMU's wrapper (one copy
+       per FMU file) then finds it running and none of them finalizes it when its own last
+       instance goes, which would pull it from under the other FMUs' instances. It lives
+       until the process exits; without signal handlers (Py_InitializeEx(0)), which are
+       the host's. Its start-up aborts the process when it finds no standard library,
+       so the home is checked first. */
     const char *ver = have[0] ? have : want;
     char home[PATH_MAX] = "";
+    int set_env = 0;
     const char *env_home = getenv("PYTHONHOME");
+    Dl_info info;
+    const char *libfile = dladdr((void *)is_init, &info) && info.dli_fname ? info.dli_fname : "";
     if (env_home && env_home[0]) {
         snprintf(home, sizeof(home), "%s", env_home);
         char *colon = strchr(home, ':'); /* "prefix:exec_prefix" */
@@ -352,33 +360,36 @@ static int ensure_python(const fmi2CallbackFunctions *cb, fmi2String name, int v
             log_text(cb, name, fmi2Error, msg);
             return -1;
         }
-        return 0; /* Python reads it itself */
+    } else {
+        if (same_file(libfile, WMR_LIBPYTHON) && has_stdlib(WMR_PYTHONHOME, ver))
+            snprintf(home, sizeof(home), "%s", WMR_PYTHONHOME);
+        else if (!home_of_library(libfile, ver, home, sizeof(home)) && self) {
+            appendf(msg, sizeof(msg),
+                    "loaded %s but found no standard library of Python %s near it (lib/python%s/os.py "
+                    "in one of its parent folders), so Python would abort the process at start-up: "
+                    "set PYTHONHOME to that Python's prefix (python%s -c \"import sys; "
+                    "print(sys.base_prefix)\")", libfile, ver, ver, ver);
+            log_text(cb, name, fmi2Error, msg);
+            return -1;
+        } /* else a libpython the host brought, with its own prefix: left to find its home */
+        py_set_home_t set_home = (py_set_home_t)dlsym(self ? self : RTLD_DEFAULT, "Py_SetPythonHome");
+        if (home[0] && set_home && mbstowcs(python_home_w, home, PATH_MAX - 1) != (size_t)-1)
+            set_home(python_home_w);
+        else if (home[0]) /* a Python without Py_SetPythonHome */
+            set_env = setenv("PYTHONHOME", home, 0) == 0;
     }
-    Dl_info info;
-    const char *libfile = dladdr((void *)is_init, &info) && info.dli_fname ? info.dli_fname : "";
-    if (same_file(libfile, WMR_LIBPYTHON) && has_stdlib(WMR_PYTHONHOME, ver))
-        snprintf(home, sizeof(home), "%s", WMR_PYTHONHOME);
-    else if (!home_of_library(libfile, ver, home, sizeof(home))) {
-        if (!self) return 0; /* the host brought this libpython: leave its set-up alone */
-        appendf(msg, sizeof(msg),
-                "loaded %s but found no standard library of Python %s near it (lib/python%s/os.py "
-                "in one of its parent folders), so Python would abort the process at start-up: "
-                "set PYTHONHOME to that Python's prefix (python%s -c \"import sys; "
-                "print(sys.base_prefix)\")", libfile, ver, ver, ver);
-        log_text(cb, name, fmi2Error, msg);
-        return -1;
-    }
-    py_set_home_t set_home = (py_set_home_t)dlsym(self ? self : RTLD_DEFAULT, "Py_SetPythonHome");
-    if (set_home && mbstowcs(python_home_w, home, PATH_MAX - 1) != (size_t)-1) {
-        set_home(python_home_w);
-    } else if (setenv("PYTHONHOME", home, 0) != 0) { /* a Python without Py_SetPythonHome */
-        appendf(msg, sizeof(msg), "cannot give Python its home %s: set PYTHONHOME=%s", home, home);
-        log_text(cb, name, fmi2Error, msg);
-        return -1;
-    }
+    typedef void (*py_initialize_ex_t)(int);
+    typedef void *(*py_save_thread_t)(void);
+    py_initialize_ex_t initialize = (py_initialize_ex_t)dlsym(self ? self : RTLD_DEFAULT, "Py_InitializeEx");
+    py_save_thread_t save_thread = (py_save_thread_t)dlsym(self ? self : RTLD_DEFAULT, "PyEval_SaveThread");
+    if (initialize && save_thread) {
+        initialize(0);
+        save_thread(); /* release the GIL: the wrapper takes it on every call, from any thread */
+    } /* else the wrapper initializes it */
+    if (set_env) unsetenv("PYTHONHOME"); /* read at start-up only: keep it from child processes */
     if (verbose) {
-        appendf(msg, sizeof(msg), "%s Python %s from %s, home %s", self ? "loaded" : "using the process's",
-                version_word(get_version, full, sizeof(full)), libfile, home);
+        appendf(msg, sizeof(msg), "%s Python %s from %s, home %s", self ? "loaded" : "started the process's",
+                version_word(get_version, full, sizeof(full)), libfile, home[0] ? home : "(its own)");
         log_text(cb, name, fmi2OK, msg);
     }
     return 0;
@@ -486,7 +497,8 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
         /* pythonfmu 0.7 releases its shared Python state from a library destructor that
            can run after the state's own static destructor (a use after free at process
            exit, seen as 1 abort in 10). Releasing it when the last instance goes makes
-           the exit-time destructor a no-op; the next fmi2Instantiate creates it again. */
+           the exit-time destructor a no-op; the next fmi2Instantiate creates it again.
+           It never finalizes the interpreter: the host's, or the one ensure_python started. */
         typedef void (*fin_t)(void);
         fin_t fin = (fin_t)inner_symbol("finalizePythonInterpreter");
         if (fin) fin();

@@ -2,6 +2,8 @@
 
 * tests/c_host/host.c: a C host of one FMU (no FMI headers, no Python), built here with the
   system C compiler;
+* tests/c_master/cosim_master.c: libcosim's C library (libcosimc, shipped in the libcosimpy
+  wheel) as the master of build/WmrClosedLoop.ssp, built here too;
 * the FMUs' binary, fmu_src/status_shim.c, loads the Python shared library recorded at
   build time (or ``$WMR_FMU_LIBPYTHON``) and gives the interpreter its home; when it
   cannot, fmi2Instantiate returns NULL after a logged message naming what it tried;
@@ -9,10 +11,14 @@
 
 Tolerances: the C host's torques equal our master's bit for bit (the same doubles go in,
 printed with 17 digits, and the same code runs in a Python of the same minor version).
+libcosim's C master against our Jacobi master: 1e-12 m (and rad) over 10 s; the two run
+the same FMU code in the same order and differ only in the time passed to doStep
+(libcosim: integer ns converted to s; ours: k * h), a few ulp.
 """
 from __future__ import annotations
 
 import glob
+import importlib.util
 import json
 import os
 import shutil
@@ -26,11 +32,15 @@ from fmpy import extract, read_model_description
 
 from cosim import system
 from cosim.master import Master
+from cosim.ssp import read_ssp
 from fmu_src import build as fmu_build
 
 HERE = Path(__file__).resolve().parent
 C_HOST = HERE / "c_host" / "host.c"
+C_MASTER = HERE / "c_master" / "cosim_master.c"
 H = system.STEP
+H_NS = 1_000_000  # libcosim's step, integer nanoseconds
+POSE = ("x", "y", "theta")
 PY_VERSION = f"{sys.version_info[0]}.{sys.version_info[1]}"
 LIBPYTHON_ENV = "WMR_FMU_LIBPYTHON"
 NULL_INSTANCE = 4   # host.c's exit status when an FMI call fails, here fmi2Instantiate
@@ -295,3 +305,65 @@ def test_the_fmus_declare_the_python_they_need(built):
         lib = fmu_build.libpython()
         if lib is not None:
             assert py.get("library") == lib.name
+
+
+# --- a second master: libcosim's C library ---------------------------------------------------
+
+@pytest.fixture(scope="session")
+def cosim_master(cc, tmp_path_factory):
+    """tests/c_master/cosim_master.c linked with the libcosimc.so of the libcosimpy wheel."""
+    spec = importlib.util.find_spec("libcosimpy")   # where it is, without loading it here
+    if spec is None or not spec.origin:
+        pytest.skip("libcosimpy is not installed (pip install -e '.[test]')")
+    lib = Path(spec.origin).parent / "libcosimc" / "libcosimc.so"
+    if not lib.is_file():
+        pytest.skip(f"this libcosimpy ships no {lib}")
+    return compile_c(cc, C_MASTER, tmp_path_factory.mktemp("c_master") / "cosim_master", str(lib),
+                     f"-Wl,-rpath,{lib.parent}", "-ldl")
+
+
+def run_cosim_master(cosim_master, ssp: Path, stop: float, instance: str, names):
+    """(times in ns, rows of the named variables after each step, stderr) of the C master."""
+    proc = subprocess.run([str(cosim_master), str(ssp), repr(stop), instance, *names],
+                          capture_output=True, text=True, env=bare_env(), timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0] == ",".join(["time_ns", *names])
+    data = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
+    return data[:, 0].astype(np.int64), data[:, 1:], proc.stderr
+
+
+@pytest.mark.slow
+def test_libcosim_c_master_runs_the_ssp_like_our_jacobi_master(built, cosim_master):
+    """libcosim in a C process with no Python of its own: 10 s of case 1 from the SSP; the
+    plant pose equals our master's Jacobi run within 1e-12 m (and rad).
+
+    libcosim's sample after its j-th step (time j * 1e6 ns) pairs with our row j."""
+    n = 10_000
+    lc_t, theirs, err = run_cosim_master(cosim_master, built.ssp, n * H, system.PLANT, POSE)
+    # the process had no Python until the FMUs' shim loaded it
+    assert "Python C API in the process before: no" in err, err
+    assert "Python C API in the process after: yes" in err, err
+    assert np.array_equal(lc_t, H_NS * np.arange(1, n + 1)), "libcosim time is k * 1e6 ns exactly"
+    with read_ssp(built.ssp) as sy:
+        with Master(sy.instances, sy.step, start=sy.start, connections=sy.connections,
+                    order="jacobi") as m:
+            m.initialize()
+            idx = [m.signal_names.index(f"{system.PLANT}.{v}") for v in POSE]
+            rows = []
+            m.run(n * H, on_block=lambda t, r: rows.append(r[:, idx].copy()))
+    ours = np.concatenate(rows)
+    assert ours.shape == (n + 1, 3)
+    diff = np.abs(ours[lc_t // H_NS] - theirs)
+    assert diff.max() <= 1e-12, f"max |difference| {diff.max():.3g} at sample {diff.argmax() // 3}"
+    # the comparison is not trivial: the robot moved metres and turned, and one step matters
+    assert np.ptp(ours[:, 0]) > 1.0 and np.ptp(ours[:, 2]) > 1.0
+    assert np.abs(ours[lc_t // H_NS - 1] - theirs).max() > 1e-4
+
+
+def test_libcosim_c_master_reports_a_bad_ssp(cosim_master, tmp_path):
+    bad = tmp_path / "bad.ssp"
+    bad.write_bytes(b"not a zip")
+    proc = subprocess.run([str(cosim_master), str(bad), "1", "plant", "x"], capture_output=True,
+                          text=True, env=bare_env(), timeout=60)
+    assert proc.returncode == 3 and "cosim_ssp_execution_create failed" in proc.stderr, proc.stderr
