@@ -304,6 +304,14 @@ class Plant:
         self.state = tuple(float(v) for v in st["state"])
         self.tau = tuple(float(v) for v in st["tau"])
         self.impulse_done = bool(st["impulse_done"])
-        self.t_sample = float(st["t_sample"])
-        self.y = tuple(float(v) for v in st["y"])
-        self.sensors.set_state(st["sensors"])
+        # a state from get_state() has all below; one written by hand (t, state, tau,
+        # impulse_done) starts the sensors afresh at this pose
+        self.t_sample = float(st.get("t_sample", self.t))
+        if "sensors" in st:
+            self.sensors.set_state(st["sensors"])
+        if "y" in st:
+            self.y = tuple(float(v) for v in st["y"])
+        else:
+            truth = self._truth()
+            self.sensors.reset(truth)
+            self.y = tuple(self.sensors.measure(truth, None)[:N_MEASURED]) + truth[N_MEASURED:]
