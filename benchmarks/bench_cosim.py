@@ -19,13 +19,10 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from cosim.inprocess import run_closed_loop  # noqa: E402
-from cosim.runner import run_one  # noqa: E402
-from cosim.scenarios import load  # noqa: E402
-from fmu_src.build import DEFAULT_OUT, ensure_fmus  # noqa: E402
+from cosim.inprocess import run_closed_loop
+from cosim.runner import run_one
+from cosim.scenarios import load
+from fmu_src.build import DEFAULT_OUT, ensure_fmus
 
 CASE1 = dict(x0=5.0, y0=-3.2, theta0=math.pi / 2)
 
@@ -74,8 +71,7 @@ def variant_d(stop, step, _):
 
 
 _PEAK = """
-import resource, sys, pathlib, tempfile
-sys.path.insert(0, {root!r})
+import resource, pathlib, tempfile
 from cosim.runner import run_one
 from cosim.scenarios import load
 with tempfile.TemporaryDirectory() as d:
@@ -88,7 +84,7 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 
 def peak_memory_mb(stop: float, step: float) -> float:
     import subprocess
-    code = _PEAK.format(root=str(ROOT), step=step, stop=stop, fmus=str(DEFAULT_OUT))
+    code = _PEAK.format(step=step, stop=stop, fmus=str(DEFAULT_OUT))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.split()[-1])
 

@@ -1,6 +1,7 @@
 """Throughput of cosim/sweep.py: cases per second in one process, and on 1 and 2 dask workers.
 
   python benchmarks/bench_sweep.py [--cases 24] [--stop-time 5] [--short-cases 200] [--short-stop-time 0.2]
+                                   [--fmu-dir DIR]
 
 Every variant runs the same cases (paper-circle, ASMC and DOSM alternating, plant mass
 drawn in +-30 %) through the sweep's own engines: in this process (``--workers 1``), and
@@ -16,15 +17,12 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-
-from cosim import sweep  # noqa: E402
+from controller import registry
+from cosim import sweeps
 
 SPEC = """
 scenario = "paper-circle"
@@ -45,26 +43,26 @@ high = 1.3
 def study(tmp: Path, stop: float, step: float, cases: int):
     p = tmp / f"bench-{stop}.toml"
     p.write_text(SPEC.format(stop=stop, step=step, samples=max(1, cases // 2)))
-    return sweep.load_study(p)
+    return sweeps.load_study(p)
 
 
 def measure(st, fmus, workers: int, batch):
     """(start-up s, run s, cases) for one engine; workers 0 = in this process."""
-    job = {"step": st.step, "stop_time": st.stop_time, "order": st.order}
+    job = st.job
     rows = []
     steps = int(round(st.stop_time / st.step))
-    bsize = sweep.batch_size(len(st.cases), max(workers, 1), steps, batch)
+    bsize = sweeps.batch_size(len(st.cases), max(workers, 1), steps, batch)
     batches = [st.cases[i:i + bsize] for i in range(0, len(st.cases), bsize)]
     t0 = time.perf_counter()
     cluster = client = None
     try:
         if workers:
-            cluster, client = sweep._start_local_cluster(workers)
+            cluster, client = sweeps.start_local_cluster(workers)
         t1 = time.perf_counter()
         if workers:
-            sweep.run_dask(client, job, fmus, batches, rows.extend, lambda: False, lambda m: None, embedded=True)
+            sweeps.run_dask(client, job, fmus, batches, rows.extend, lambda: False, lambda m: None, embedded=True)
         else:
-            sweep.run_inprocess(job, fmus, batches, rows.extend, lambda: False)
+            sweeps.run_inprocess(job, fmus, batches, rows.extend, lambda: False)
         t2 = time.perf_counter()
     finally:
         if client is not None:
@@ -85,8 +83,9 @@ def main() -> int:
     ap.add_argument("--short-cases", type=int, default=200, help="cases of the batching block (default 200)")
     ap.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 1e-3)")
     ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds (default 3)")
+    ap.add_argument("--fmu-dir", type=Path, help="the FMUs in this folder (default: build/fmus, built if stale)")
     args = ap.parse_args()
-    fmus = sweep._fmus_for(None, sweep.CONTROLLER_NAMES)
+    fmus = sweeps.study_fmus(args.fmu_dir, registry.names())
     print(f"{os.cpu_count()} cores; load average before: {os.getloadavg()[0]:.2f}")
     with tempfile.TemporaryDirectory() as tmp:
         blocks = [(args.stop_time, [("in-process (--workers 1)", 0, None),

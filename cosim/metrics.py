@@ -11,6 +11,8 @@ METRIC_KEYS = (
     "peak_torque_after_4s_Nm", "torque_ripple_rms_after_4s_Nm", "torque_tv_per_s",
     "peak_torque_2_to_4s_Nm",
 )
+# the signals the metrics are computed from, as the master names them (instance prefix off)
+METRIC_SIGNALS = ("e_x", "e_y", "tau_R", "tau_L")
 
 
 def centred_moving_average(x: np.ndarray, window: int) -> np.ndarray:

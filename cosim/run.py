@@ -23,26 +23,15 @@ from typing import List, Optional, Sequence
 
 from controller import registry
 from cosim import scenarios as scn
+from cosim.cli import (METRIC_ROWS, UsageError, check_controllers, check_fmu_dir, check_out_dir,
+                       default_fmu_dir, interrupted_exit_code, usage_error)
 from cosim.master import ORDERS
 from cosim.runner import RunResult, install_signal_handlers, run_one, stop_signal
 
-CONTROLLER_NAMES = registry.names()
-TABLE_ROWS = (
-    ("max |e| at M, t >= 10 s (m)", "max_error_after_10s_m", "{:.4f}"),
-    ("max |e_x|, t >= 2 s (m)", "max_ex_after_2s_m", "{:.4f}"),
-    ("settle to 5 cm (s)", "settle_time_5cm_s", "{:.2f}"),
-    ("peak torque (N.m)", "peak_torque_Nm", "{:.1f}"),
-    ("peak torque, 2-4 s (slip onset) (N.m)", "peak_torque_2_to_4s_Nm", "{:.1f}"),
-    ("peak torque, t >= 4 s (N.m)", "peak_torque_after_4s_Nm", "{:.2f}"),
-    ("torque ripple RMS, t >= 4 s (N.m)", "torque_ripple_rms_after_4s_Nm", "{:.3f}"),
-    ("torque total variation (N.m/s)", "torque_tv_per_s", "{:.0f}"),
+TABLE_ROWS = METRIC_ROWS + (
     ("steps", "steps", "{:d}"),
     ("wall time (s)", "wall_s", "{:.2f}"),
 )
-
-
-class UsageError(Exception):
-    """Bad input from the user: printed as one paragraph, exit status 2."""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -53,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--scenario", action="append", metavar="NAME|FILE.toml",
                     help=f"scenario to run (repeatable; default: {', '.join(scn.DEFAULT_SCENARIOS)})")
     ap.add_argument("--controller", action="append", metavar="NAME",
-                    help=f"controller: {' or '.join(CONTROLLER_NAMES)} (repeatable; default: all)")
+                    help=f"controller: {' or '.join(registry.names())} (repeatable; default: all)")
     ap.add_argument("--step", type=float, default=None,
                     help="communication step in s (default 1e-3; with --ssp, the SSP's step)")
     ap.add_argument("--stop-time", type=float, help="stop time in s (default: the scenario's)")
@@ -121,28 +110,12 @@ def _check_times(step: float, stop: float, where: str) -> None:
         raise UsageError(f"stop time {stop!r} s of {where} is not a whole number of steps of {step!r} s")
 
 
-def _check_out(out: Path) -> None:
-    probe = out
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise UsageError(f"output folder {out} cannot be written ({probe} is not a writable folder)")
-
-
-def _check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> None:
-    from cosim.system import fmu_paths
-    try:
-        fmu_paths(fmu_dir, controllers)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-
-
 def _list() -> int:
     print("scenarios (cosim/scenarios/*.toml, or any .toml file):")
     for name in scn.available():
         sc = scn.load(name)
         print(f"  {name:<20} {sc.stop_time:>5.0f} s  {sc.description}")
-    for table, title in (("plant", "plant"), *((c, f"{c} (and controller.)") for c in CONTROLLER_NAMES)):
+    for table, title in (("plant", "plant"), *((c, f"{c} (and controller.)") for c in registry.names())):
         print(f"\n[{title}] parameters:")
         for name, meta in scn.param_meta(table).items():
             print(f"  {name:<16} {meta.get('unit', ''):<7} {meta['doc']}")
@@ -188,8 +161,7 @@ def _run_ssp(args) -> int:
         except (SspError, OSError) as exc:
             raise UsageError(str(exc)) from None
     except UsageError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return usage_error(exc)
     with sy:
         try:
             step = args.step if args.step is not None else sy.step
@@ -201,10 +173,9 @@ def _run_ssp(args) -> int:
             if sy.start != 0.0:
                 raise UsageError(f"{args.ssp} starts at {sy.start} s; only start time 0 is supported")
             _check_times(step, stop, str(args.ssp))
-            _check_out(args.out)
+            check_out_dir(args.out)
         except UsageError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+            return usage_error(exc)
         from cosim.system import PLANT, kind_of_fmu
 
         def kind(inst):
@@ -230,7 +201,7 @@ def _run_ssp(args) -> int:
     print(f"\n{args.ssp} ({args.order}) in {res.wall_s:.1f} s wall time; {res.recording} and "
           f"metrics.json in {args.out}/")
     if res.status == "interrupted":
-        return 143 if stop_signal() == 15 else 130
+        return interrupted_exit_code(stop_signal())
     return 1 if res.status == "failed" else 0
 
 
@@ -248,30 +219,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             scenarios = [scn.load(n) for n in names]
         except scn.ScenarioError as exc:
             raise UsageError(str(exc)) from None
-        controllers = args.controller or list(CONTROLLER_NAMES)
-        for c in controllers:
-            if c not in CONTROLLER_NAMES:
-                raise UsageError(f"unknown controller {c!r}{scn._suggest(c, CONTROLLER_NAMES)}; "
-                                 f"use one of {', '.join(CONTROLLER_NAMES)}")
+        controllers = args.controller or list(registry.names())
+        check_controllers(controllers)
         _apply_sets(scenarios, args.set)
         for sc in scenarios:
             step = args.step
             stop = args.stop_time if args.stop_time is not None else sc.stop_time
             _check_times(step, stop, f"scenario {sc.name}")
-        _check_out(args.out)
+        check_out_dir(args.out)
         if args.fmu_dir is not None:
-            _check_fmu_dir(args.fmu_dir, controllers)
+            check_fmu_dir(args.fmu_dir, controllers)
         if args.jobs < 0:
             raise UsageError(f"--jobs {args.jobs} must be 0 (automatic) or a positive number")
     except UsageError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return usage_error(exc)
 
-    fmu_dir = args.fmu_dir
-    if fmu_dir is None:
-        from fmu_src.build import DEFAULT_OUT, ensure_fmus
-        ensure_fmus(DEFAULT_OUT)
-        fmu_dir = DEFAULT_OUT
+    fmu_dir = default_fmu_dir() if args.fmu_dir is None else args.fmu_dir
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     import multiprocessing
@@ -321,7 +284,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                   file=sys.stderr)
         print("interrupted: every FMU was closed and the recordings hold everything up to the stop",
               file=sys.stderr)
-        return 143 if sig == 15 else 130
+        return interrupted_exit_code(sig)
     return 1 if any(r.status == "failed" for r in results) else 0
 
 

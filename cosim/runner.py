@@ -6,16 +6,16 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional
 
 import numpy as np
 
 from controller.common import ControllerParams
 from controller.reference import BUILTIN, FROM_INPUTS
 from cosim.master import Connection, CosimError, FmuInstance, Master
-from cosim.metrics import METRIC_KEYS, run_metrics
+from cosim.metrics import METRIC_KEYS, METRIC_SIGNALS, run_metrics
 from cosim.scenarios import Scenario
-from cosim.system import closed_loop
+from cosim.system import CONTROLLER, PLANT, closed_loop
 
 _stop_requested = {"signal": None, "event": None}
 
@@ -49,7 +49,7 @@ class RunResult:
     controller: str
     step_s: float
     stop_time_s: float
-    status: str = "ok"            # ok | failed | interrupted
+    status: str = "ok"            # ok | failed | diverged | interrupted
     error: str = ""
     steps: int = 0
     wall_s: float = 0.0
@@ -75,88 +75,128 @@ def reference_path(trajectory: int, t0: float, t1: float, n: int = 2000) -> Opti
     return np.array([fn(t)[:2] for t in np.linspace(t0, t1, n)])
 
 
+def error_text(exc: BaseException) -> str:
+    """The ``error`` of a failed run: the message of the errors we raise, else with the type."""
+    if isinstance(exc, (CosimError, ValueError, OSError)):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}"
+
+
+def stop_requested() -> bool:
+    """Whether SIGINT or SIGTERM came since install_signal_handlers."""
+    return stop_signal() is not None
+
+
 def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: float,
             fmu_dir: Path, out_dir: Optional[Path], order: str = "gauss-seidel",
             keep_arrays: bool = False, progress: bool = False, block: int = 8000,
             connect: Optional[str] = None, instances: Optional[List[FmuInstance]] = None,
-            connections: Optional[List[Connection]] = None, run_name: Optional[str] = None) -> RunResult:
+            connections: Optional[List[Connection]] = None, run_name: Optional[str] = None,
+            masters: Optional[Dict[tuple, Master]] = None,
+            should_stop: Optional[Callable[[], bool]] = None) -> RunResult:
     """Co-simulate scenario x controller; write <out>/<run_name>.rrd if out_dir.
 
+    The one code path of a run, for run.py, the sweep's workers and replay.
     ``instances``/``connections`` (e.g. from an SSP) replace the scenario's FMUs and the
     connections by name; ``run_name`` defaults to <scenario>-<controller>.
+    ``masters``: initialised Masters the caller keeps between runs (a sweep worker), by
+    (controller, fmu_dir, step, order).  A run finds its system there and resets it with
+    the scenario's parameters (Master.reset) instead of loading the FMUs again, and leaves
+    it there for the next; a failed run closes it and drops it (its FMUs may be in any
+    state).  ``should_stop`` is asked before every step (default: whether SIGINT or
+    SIGTERM came, see install_signal_handlers).
     """
     res = RunResult(scenario.name, controller, step, stop_time)
+    plant_params = dict(scenario.plant)
     ctrl_params = scenario.controller_params(controller)
     trajectory = int(ctrl_params.get("trajectory", ControllerParams().trajectory))
+    should_stop = should_stop or stop_requested
+    key = (controller, str(fmu_dir), step, order)
     cols: Dict[str, List[np.ndarray]] = {}
     recorder = None
     bar = None
     t_wall = time.perf_counter()
-    master = None
+    master = masters.get(key) if masters is not None else None
+    running = False
     try:
-        if instances is None:
-            # the system description of cosim/system.py, also behind the SSP
-            instances, connections = closed_loop(controller, fmu_dir, dict(scenario.plant), ctrl_params)
-        with Master(instances, step, order=order, connections=connections) as master:
-            master.initialize()
-            names = [s.split(".", 1)[1] for s in master.signal_names]
-            wanted = names if keep_arrays else ["e_x", "e_y", "tau_R", "tau_L"]
-            idx = {n: names.index(n) for n in wanted}
-            if out_dir is not None:
-                from cosim.recording import RunRecorder
-                run_name = run_name or f"{scenario.name}-{controller}"
-                path = Path(out_dir) / f"{run_name}.rrd"
-                from cosim.recording import robot_geometry
-                recorder = RunRecorder(path, recording_id=run_name,
-                                       signal_names=names, robot=robot_geometry(scenario.plant),
-                                       reference_xy=reference_path(trajectory, 0.0, stop_time),
-                                       title=f"{scenario.name} / {controller}", connect=connect)
-                res.recording = path.name  # relative to the output folder
-            cols = {n: [] for n in wanted}
-            cols["time"] = []
-
-            def on_block(times, rows):
-                cols["time"].append(times.copy())
-                for n, i in idx.items():
-                    cols[n].append(rows[:, i].copy())
-                if recorder is not None:
-                    recorder.log_block(times, rows)
-
-            if progress:
-                from tqdm import tqdm
-                bar = tqdm(total=round(stop_time, 6), unit="s", desc=f"{scenario.name}/{controller}",
-                           leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} s "
-                           "sim [{elapsed}<{remaining}, {postfix}]", file=sys.stderr)
-
-            def on_progress(t):
-                if bar is not None:
-                    el = time.perf_counter() - t_wall
-                    bar.n = round(t, 6)
-                    bar.set_postfix_str(f"{t / el:.1f}x real time" if el > 0 else "")
-
-            res.steps = master.run(stop_time, on_block=on_block, block=block,
-                                   should_stop=lambda: stop_signal() is not None,
-                                   on_progress=on_progress)
-            res.simulated_s = master.time
-            if stop_signal() is not None:
-                res.status = "interrupted"
-                res.error = f"interrupted by signal {stop_signal()} at t = {master.time:.6g} s"
-    except (CosimError, ValueError, OSError) as exc:
-        res.status, res.error = "failed", str(exc)
         if master is not None:
+            master.reset(parameters={CONTROLLER: ctrl_params, PLANT: plant_params})
+        else:
+            if instances is None:
+                # the system description of cosim/system.py, also behind the SSP
+                instances, connections = closed_loop(controller, fmu_dir, plant_params, ctrl_params)
+            master = Master(instances, step, order=order, connections=connections)
+            if masters is not None:
+                masters[key] = master
+            master.initialize()
+        names = [s.split(".", 1)[1] for s in master.signal_names]
+        wanted = names if keep_arrays else list(METRIC_SIGNALS)
+        idx = {n: names.index(n) for n in wanted}
+        if out_dir is not None:
+            from cosim.recording import RunRecorder, robot_geometry
+            run_name = run_name or f"{scenario.name}-{controller}"
+            path = Path(out_dir) / f"{run_name}.rrd"
+            recorder = RunRecorder(path, recording_id=run_name,
+                                   signal_names=names, robot=robot_geometry(scenario.plant),
+                                   reference_xy=reference_path(trajectory, 0.0, stop_time),
+                                   title=f"{scenario.name} / {controller}", connect=connect)
+            res.recording = path.name  # relative to the output folder
+        cols = {n: [] for n in wanted}
+        cols["time"] = []
+
+        def on_block(times, rows):
+            cols["time"].append(times.copy())
+            for n, i in idx.items():
+                cols[n].append(rows[:, i].copy())
+            if recorder is not None:
+                recorder.log_block(times, rows)
+
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=round(stop_time, 6), unit="s", desc=f"{scenario.name}/{controller}",
+                       leave=False, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} s "
+                       "sim [{elapsed}<{remaining}, {postfix}]", file=sys.stderr)
+
+        def on_progress(t):
+            if bar is not None:
+                el = time.perf_counter() - t_wall
+                bar.n = round(t, 6)
+                bar.set_postfix_str(f"{t / el:.1f}x real time" if el > 0 else "")
+
+        running = True
+        res.steps = master.run(stop_time, on_block=on_block, block=block, should_stop=should_stop,
+                               on_progress=on_progress)
+        res.simulated_s = master.time
+        if res.steps < int(round(stop_time / step)):
+            sig = stop_signal()
+            res.status = "interrupted"
+            res.error = (f"interrupted{f' by signal {sig}' if sig is not None else ''} "
+                         f"at t = {master.time:.6g} s")
+    except Exception as exc:  # noqa: BLE001 - a failed run is a result; the caller goes on
+        res.status, res.error = "failed", error_text(exc)
+        if running:
             res.steps, res.simulated_s = master.k, master.time
     finally:
         if bar is not None:
             bar.close()
         if recorder is not None:
             recorder.close()
+        if master is not None and (masters is None or res.status == "failed"):
+            if masters is not None and masters.get(key) is master:
+                del masters[key]
+            master.close()
         res.wall_s = time.perf_counter() - t_wall
     if cols.get("time"):
         arrays = {n: np.concatenate(v) for n, v in cols.items() if v}
         if res.simulated_s == 0.0:
             res.simulated_s = float(arrays["time"][-1])
-        res.metrics = run_metrics(arrays["time"], arrays["e_x"], arrays["e_y"],
-                                  arrays["tau_R"], arrays["tau_L"], step)
+        watched = np.column_stack([arrays[n] for n in METRIC_SIGNALS])
+        finite = np.all(np.isfinite(watched), axis=1)
+        if res.status == "ok" and not finite.all():
+            res.status = "diverged"
+            res.error = (f"non-finite {'/'.join(METRIC_SIGNALS)} from t = "
+                         f"{arrays['time'][np.argmin(finite)]:.6g} s on")
+        res.metrics = run_metrics(arrays["time"], *(arrays[n] for n in METRIC_SIGNALS), step)
         if keep_arrays:
             res.arrays = arrays
     else:

@@ -1,5 +1,6 @@
-"""cosim/sweep.py: study files, seeds, engines (in-process, LocalCluster, external scheduler),
-a crashing worker, --resume after a lost batch and after Ctrl-C, replay, summary.
+"""cosim/sweep.py and its package cosim/sweeps/: study files, seeds, engines (in-process,
+LocalCluster, external scheduler), a crashing worker, --resume after a lost batch and after
+Ctrl-C, replay, summary.  Every run uses the session's FMUs (the ``fmu_dir`` fixture of conftest.py).
 
 Numbers: metrics of the same case from different engines must be bit-identical
 (tolerance 0: every case runs the same code on a Master reset to the same state);
@@ -22,11 +23,11 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from cosim import sweep
+from cosim import sweeps
 from cosim.metrics import METRIC_KEYS
 
 ROOT = Path(__file__).resolve().parent.parent
-SWEEP = [sys.executable, str(ROOT / "cosim" / "sweep.py")]
+SWEEP = [sys.executable, str(ROOT / "cosim" / "sweep.py")]   # as a user runs it
 EXAMPLE = ROOT / "cosim" / "studies" / "mismatch-slip.toml"
 
 # 3 samples x 2 controllers = 6 cases of 4.5 s (every metric but the t >= 10 s ones exists)
@@ -64,16 +65,16 @@ CRASH_PLUGIN = '''
 import os, signal
 
 def dask_setup(worker):
-    import cosim.sweep as sweep
+    import cosim.sweeps.worker as worker
     target = int(os.environ["WMR_TEST_CRASH_CASE"])
-    run_case = sweep.run_case
+    run_case = worker.run_case
 
     def crashing(job, fmus, case, should_stop=None):
         if case["case"] == target:
             os.kill(os.getpid(), signal.SIGKILL)
         return run_case(job, fmus, case, should_stop=should_stop)
 
-    sweep.run_case = crashing
+    worker.run_case = crashing     # what run_batch calls
 '''
 
 COMPARED = ("case", "point", "sample", "controller", "seed", "mass", "plant.m_G", "plant.m_w", "plant.I_G",
@@ -103,17 +104,18 @@ def spec(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def inproc(spec, tmp_path_factory):
+def inproc(spec, fmu_dir, tmp_path_factory):
     """The 6-case study with --workers 1 (no dask): the reference for the other engines."""
     out = tmp_path_factory.mktemp("inproc") / "study"
-    assert sweep.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--no-progress"]) == 0
+    assert sweeps.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--no-progress",
+                        "--fmu-dir", str(fmu_dir)]) == 0
     return out
 
 
 # --- the study file: fast, nothing runs -----------------------------------------------------
 
 def test_example_study_expands_to_paired_scaled_cases():
-    st = sweep.load_study(EXAMPLE)
+    st = sweeps.load_study(EXAMPLE)
     assert len(st.cases) == 60 and st.samples == 6 and st.controllers == ["asmc", "dosm"]
     assert [c["case"] for c in st.cases] == list(range(60))
     assert st.stop_time == 20.0 and st.step == 1e-3
@@ -129,7 +131,7 @@ def test_example_study_expands_to_paired_scaled_cases():
         assert c["plant"]["m_G"] == p["plant.m_G"] and c["plant"]["x0"] == 5.0   # scenario kept
         assert "m_G" not in c["ctrl"]            # the controllers keep their nominal model
         # the draws of sample s are default_rng(SeedSequence(seed, spawn_key=(s,))-derived seed)
-        assert c["seed"] == sweep.sample_seed(20251213, c["sample"])
+        assert c["seed"] == sweeps.sample_seed(20251213, c["sample"])
         rng = np.random.default_rng(c["seed"])
         assert f["mass"] == rng.uniform(0.7, 1.3) and f["inertia"] == rng.uniform(0.7, 1.3)
     # both controllers, and every slip level, see the same draws of a sample
@@ -138,7 +140,7 @@ def test_example_study_expands_to_paired_scaled_cases():
         by_sample.setdefault(c["sample"], set()).add((c["factors"]["mass"], c["factors"]["inertia"]))
     assert all(len(v) == 1 for v in by_sample.values()) and len(by_sample) == 6
     # reproducible: a second expansion is identical
-    assert sweep.load_study(EXAMPLE).cases == st.cases
+    assert sweeps.load_study(EXAMPLE).cases == st.cases
 
 
 def test_distributions_and_grid(tmp_path):
@@ -174,7 +176,7 @@ targets = ["plant.slip_onset"]
 dist = "choice"
 values = [0, 2]
 """)
-    st = sweep.load_study(p)
+    st = sweeps.load_study(p)
     assert len(st.cases) == 2 * 4000
     first = [c for c in st.cases if c["params"]["controller.tau_max"] == 0.0]
     second = [c for c in st.cases if c["params"]["controller.tau_max"] == 50.0]
@@ -210,7 +212,7 @@ def test_bad_study_exits_2_before_running(tmp_path, capsys, body, message):
     head = 'scenario = "paper-circle"\ncontrollers = ["asmc", "dosm"]\nseed = 1\n'
     p.write_text(head + body + "\n")
     out = tmp_path / "out"
-    assert sweep.main(["--spec", str(p), "--out", str(out), "--workers", "1"]) == 2
+    assert sweeps.main(["--spec", str(p), "--out", str(out), "--workers", "1"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and message in err and "Traceback" not in err
     assert not out.exists()
@@ -219,20 +221,19 @@ def test_bad_study_exits_2_before_running(tmp_path, capsys, body, message):
 def test_unknown_scenario_and_missing_seed(tmp_path, capsys):
     p = tmp_path / "s.toml"
     p.write_text('scenario = "paper-circl"\n')
-    assert sweep.main(["--spec", str(p), "--out", str(tmp_path / "o")]) == 2
+    assert sweeps.main(["--spec", str(p), "--out", str(tmp_path / "o")]) == 2
     assert "did you mean paper-circle" in capsys.readouterr().err
     p.write_text('scenario = "line"\nsamples = 3\n[random.m]\ntargets = ["plant.m_G"]\n'
                  'dist = "uniform"\nlow = 9\nhigh = 11\n')
-    assert sweep.main(["--spec", str(p), "--out", str(tmp_path / "o")]) == 2
+    assert sweeps.main(["--spec", str(p), "--out", str(tmp_path / "o")]) == 2
     assert "needs seed" in capsys.readouterr().err
 
 
 # --- running studies ----------------------------------------------------------------------------
 
 @pytest.mark.slow
-def test_inprocess_results_and_reuse_equal_a_fresh_run(inproc):
+def test_inprocess_results_and_reuse_equal_a_fresh_run(inproc, fmu_dir):
     from cosim.runner import run_one
-    from fmu_src.build import DEFAULT_OUT
     rows = rows_of(inproc)
     assert len(rows) == 6 and all(r["status"] == "ok" and r["steps"] == 4500 for r in rows)
     assert len({r["worker"] for r in rows}) == 1
@@ -241,7 +242,7 @@ def test_inprocess_results_and_reuse_equal_a_fresh_run(inproc):
     case = info["cases"][5]
     from cosim.scenarios import Scenario
     sc = Scenario("x", Path("x"), plant=case["plant"], per_controller={case["controller"]: case["ctrl"]})
-    res = run_one(sc, case["controller"], step=1e-3, stop_time=4.5, fmu_dir=DEFAULT_OUT, out_dir=None)
+    res = run_one(sc, case["controller"], step=1e-3, stop_time=4.5, fmu_dir=fmu_dir, out_dir=None)
     assert res.status == "ok"
     for k in METRIC_KEYS:
         assert res.metrics[k] == rows[5][k], k
@@ -251,10 +252,10 @@ def test_inprocess_results_and_reuse_equal_a_fresh_run(inproc):
 
 
 @pytest.mark.slow
-def test_local_cluster_is_bit_identical_to_one_process(spec, inproc, tmp_path):
+def test_local_cluster_is_bit_identical_to_one_process(spec, inproc, fmu_dir, tmp_path):
     out = tmp_path / "cluster"
-    assert sweep.main(["--spec", str(spec), "--out", str(out), "--workers", "2", "--batch", "2",
-                       "--no-progress"]) == 0
+    assert sweeps.main(["--spec", str(spec), "--out", str(out), "--workers", "2", "--batch", "2",
+                        "--no-progress", "--fmu-dir", str(fmu_dir)]) == 0
     rows = rows_of(out)
     same_numbers(rows_of(inproc), rows)
     workers = [r["worker"] for r in rows]
@@ -263,7 +264,7 @@ def test_local_cluster_is_bit_identical_to_one_process(spec, inproc, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_crashing_case_is_recorded_and_the_others_finish(spec, inproc, tmp_path):
+def test_a_crashing_case_is_recorded_and_the_others_finish(spec, inproc, fmu_dir, tmp_path):
     plugin = tmp_path / "crash_plugin.py"
     plugin.write_text(CRASH_PLUGIN)
     out = tmp_path / "crash"
@@ -272,7 +273,8 @@ def test_a_crashing_case_is_recorded_and_the_others_finish(spec, inproc, tmp_pat
     env = dict(os.environ, WMR_TEST_CRASH_CASE="2", TMPDIR=str(tmp),
                DASK_DISTRIBUTED__WORKER__PRELOAD=json.dumps([str(plugin)]))
     proc = subprocess.run(SWEEP + ["--spec", str(spec), "--out", str(out), "--workers", "2", "--batch", "2",
-                                   "--no-progress"], capture_output=True, text=True, env=env, timeout=300)
+                                   "--no-progress", "--fmu-dir", str(fmu_dir)],
+                          capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr
     rows = {r["case"]: r for r in rows_of(out)}
     assert sorted(rows) == list(range(6))
@@ -284,7 +286,8 @@ def test_a_crashing_case_is_recorded_and_the_others_finish(spec, inproc, tmp_pat
 
 
 @pytest.mark.slow
-def test_resume_runs_only_the_missing_cases(inproc, spec, tmp_path, capsys):
+def test_resume_runs_only_the_missing_cases(inproc, spec, fmu_dir, tmp_path, capsys):
+    fmus = ["--fmu-dir", str(fmu_dir)]
     out = tmp_path / "resume"
     shutil.copytree(inproc, out)
     before = {r["case"]: r for r in rows_of(out)}
@@ -293,31 +296,32 @@ def test_resume_runs_only_the_missing_cases(inproc, spec, tmp_path, capsys):
     parts[-1].unlink()
     (out / "results.parquet").unlink()
     capsys.readouterr()
-    assert sweep.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--no-progress"]) == 2
+    assert sweeps.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--no-progress", *fmus]) == 2
     assert "already holds a study" in capsys.readouterr().err
-    assert sweep.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--resume",
-                       "--no-progress"]) == 0
+    assert sweeps.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--resume",
+                        "--no-progress", *fmus]) == 0
     err = capsys.readouterr().err
     assert f"{6 - len(lost)} done before, {len(lost)} to run" in err
     after = {r["case"]: r for r in rows_of(out)}
     same_numbers(list(before.values()), list(after.values()))
     for c in after:      # finished cases were not run again: their wall times are the old ones
         assert (after[c]["wall_s"] == before[c]["wall_s"]) == (c not in lost)
-    assert sweep.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--resume",
-                       "--no-progress"]) == 0
+    assert sweeps.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--resume",
+                        "--no-progress", *fmus]) == 0
     assert "6 done before, 0 to run" in capsys.readouterr().err
     # a changed study is refused
     spec2 = tmp_path / "other.toml"
     spec2.write_text(SPEC.replace("seed = 11", "seed = 12"))
-    assert sweep.main(["--spec", str(spec2), "--out", str(out), "--resume"]) == 2
+    assert sweeps.main(["--spec", str(spec2), "--out", str(out), "--resume", *fmus]) == 2
     assert "holds another study" in capsys.readouterr().err
 
 
 @pytest.mark.slow
-def test_ctrl_c_then_resume(spec, inproc, tmp_path):
+def test_ctrl_c_then_resume(spec, inproc, fmu_dir, tmp_path):
     out = tmp_path / "interrupted"
     proc = subprocess.Popen(SWEEP + ["--spec", str(spec), "--out", str(out), "--workers", "1", "--batch", "1",
-                                     "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                     "--no-progress", "--fmu-dir", str(fmu_dir)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not list((out / "parts").glob("part-*.parquet")) and time.monotonic() < deadline:
         time.sleep(0.01)
@@ -327,8 +331,8 @@ def test_ctrl_c_then_resume(spec, inproc, tmp_path):
     assert "--resume" in err and "Traceback" not in err
     n_first = len(rows_of(out))
     assert 1 <= n_first < 6
-    assert sweep.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--resume",
-                       "--no-progress"]) == 0
+    assert sweeps.main(["--spec", str(spec), "--out", str(out), "--workers", "1", "--resume",
+                        "--no-progress", "--fmu-dir", str(fmu_dir)]) == 0
     same_numbers(rows_of(inproc), rows_of(out))
 
 
@@ -339,7 +343,7 @@ def _free_port() -> int:
 
 
 @pytest.mark.slow
-def test_external_scheduler_on_loopback(spec, inproc, tmp_path):
+def test_external_scheduler_on_loopback(spec, inproc, fmu_dir, tmp_path):
     port = _free_port()
     addr = f"tcp://127.0.0.1:{port}"
     dask = str(Path(sys.executable).with_name("dask"))
@@ -354,7 +358,8 @@ def test_external_scheduler_on_loopback(spec, inproc, tmp_path):
             procs.append(subprocess.Popen([dask, "worker", addr, "--nthreads", "1", "--nworkers", "1", *local],
                                           stdout=log, stderr=log))
             out = tmp_path / "external"
-            code = sweep.main(["--spec", str(spec), "--out", str(out), "--scheduler", addr, "--no-progress"])
+            code = sweeps.main(["--spec", str(spec), "--out", str(out), "--scheduler", addr, "--no-progress",
+                                "--fmu-dir", str(fmu_dir)])
             assert code == 0, logs.read_text()[-3000:]
             rows = rows_of(out)
             same_numbers(rows_of(inproc), rows)
@@ -371,13 +376,14 @@ def test_external_scheduler_on_loopback(spec, inproc, tmp_path):
 
 
 @pytest.mark.slow
-def test_replay_records_the_case_with_the_same_metrics(inproc, tmp_path, capsys):
+def test_replay_records_the_case_with_the_same_metrics(inproc, fmu_dir, tmp_path, capsys):
     out = tmp_path / "replay"
-    assert sweep.main(["replay", str(inproc), "3", "--out", str(out), "--no-progress"]) == 0
+    assert sweeps.main(["replay", str(inproc), "3", "--out", str(out), "--no-progress",
+                        "--fmu-dir", str(fmu_dir)]) == 0
     text = capsys.readouterr().out
     assert "the metrics equal the study's row exactly" in text
     assert (out / "paper-circle-case3-dosm.rrd").stat().st_size > 10000
-    assert sweep.main(["replay", str(inproc), "6"]) == 2
+    assert sweeps.main(["replay", str(inproc), "6"]) == 2
     assert "cases 0 to 5" in capsys.readouterr().err
 
 
@@ -385,7 +391,7 @@ def test_replay_records_the_case_with_the_same_metrics(inproc, tmp_path, capsys)
 def test_summary_statistics(inproc, capsys):
     rows = rows_of(inproc)
     info = json.loads((inproc / "study.json").read_text())
-    summ = {s["controller"]: s for s in sweep.summarize(rows, info["controllers"])}
+    summ = {s["controller"]: s for s in sweeps.summarize(rows, info["controllers"])}
     for kind in ("asmc", "dosm"):
         v = np.array([r["peak_torque_after_4s_Nm"] for r in rows if r["controller"] == kind])
         st = summ[kind]["metrics"]["peak_torque_after_4s_Nm"]
@@ -395,8 +401,8 @@ def test_summary_statistics(inproc, capsys):
             assert math.isclose(st[name], ref, rel_tol=1e-12), (kind, name)
         assert summ[kind]["metrics"]["max_error_after_10s_m"]["n"] == 0   # 4.5 s runs: no t >= 10 s
     capsys.readouterr()
-    assert sweep.main(["summary", str(inproc), "--by", "sample"]) == 0
+    assert sweeps.main(["summary", str(inproc), "--by", "sample"]) == 0
     out = capsys.readouterr().out
     assert "sample=2 dosm" in out
-    assert sweep.main(["summary", str(inproc), "--by", "mas"]) == 2
+    assert sweeps.main(["summary", str(inproc), "--by", "mas"]) == 2
     assert "did you mean mass" in capsys.readouterr().err

@@ -1,0 +1,83 @@
+"""What the command-line tools share: ``python cosim/run.py`` (wmr-run) and ``python
+cosim/sweep.py`` (wmr-sweep, cosim/sweeps/).
+
+Usage errors and exit codes, the checks of the output folder, of the controllers asked
+for and of the FMU folder, and the rows of the metric tables both print.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from pathlib import Path
+from typing import Dict, Optional, Sequence
+
+from controller import registry
+from cosim.metrics import METRIC_KEYS
+
+EXIT_USAGE = 2          # bad input: nothing ran, nothing was written
+
+# (label, key, format) of the metric table rows, in the order the tables print them
+METRIC_ROWS = (
+    ("max |e| at M, t >= 10 s (m)", "max_error_after_10s_m", "{:.4f}"),
+    ("max |e_x|, t >= 2 s (m)", "max_ex_after_2s_m", "{:.4f}"),
+    ("settle to 5 cm (s)", "settle_time_5cm_s", "{:.2f}"),
+    ("peak torque (N.m)", "peak_torque_Nm", "{:.1f}"),
+    ("peak torque, 2-4 s (slip onset) (N.m)", "peak_torque_2_to_4s_Nm", "{:.1f}"),
+    ("peak torque, t >= 4 s (N.m)", "peak_torque_after_4s_Nm", "{:.2f}"),
+    ("torque ripple RMS, t >= 4 s (N.m)", "torque_ripple_rms_after_4s_Nm", "{:.3f}"),
+    ("torque total variation (N.m/s)", "torque_tv_per_s", "{:.0f}"),
+)
+assert {key for _, key, _ in METRIC_ROWS} == set(METRIC_KEYS), "a metric without a table row"
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one paragraph, exit status 2."""
+
+
+def usage_error(exc: Exception) -> int:
+    """Print ``exc`` as the one-paragraph error of bad input; return the exit status (2)."""
+    print(f"error: {exc}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def interrupted_exit_code(sig: Optional[int]) -> int:
+    """Exit status of a run stopped by ``sig``: the shell's 128 + signal, SIGINT's for others."""
+    return 128 + signal.SIGTERM if sig == signal.SIGTERM else 128 + signal.SIGINT
+
+
+def check_out_dir(out: Path) -> None:
+    """UsageError unless ``out`` is a writable folder or can be made one."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"output folder {out} cannot be written (it exists and is not a folder)")
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise UsageError(f"output folder {out} cannot be written ({probe} is not a writable folder)")
+
+
+def check_controllers(names: Sequence[str], where: str = "") -> None:
+    """UsageError naming the first name that is not a controller of the registry."""
+    for name in names:
+        try:
+            registry.get(name)
+        except ValueError as exc:
+            raise UsageError(f"{where}: {exc}" if where else str(exc)) from None
+
+
+def check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> Dict[str, Path]:
+    """{"plant" and each controller: FMU path} in ``fmu_dir``, each a loadable FMU; else UsageError."""
+    from cosim.system import fmu_paths
+    try:
+        return fmu_paths(fmu_dir, controllers)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def default_fmu_dir() -> Path:
+    """build/fmus of the checkout, built first if missing or built from other sources."""
+    from fmu_src.build import DEFAULT_OUT, ensure_fmus
+    ensure_fmus(DEFAULT_OUT)
+    return DEFAULT_OUT

@@ -1,0 +1,121 @@
+"""A study's output folder: study.json, parts/*.parquet (what --resume reads), results.parquet.
+
+study.json holds the study and every resolved case, with a fingerprint of what decides
+the results (cases, FMU digests, step, order); parts/ holds one Parquet file per finished
+batch, written atomically; results.parquet one row per case (the columns below, one per
+named factor and per parameter set, and every metric).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Dict, List
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from cosim.cli import UsageError
+from cosim.metrics import METRIC_KEYS
+
+BASE_COLUMNS = ("case", "point", "sample", "controller", "seed")
+RESULT_COLUMNS = ("status", "error", "steps", "simulated_s", "wall_s", "worker")
+STUDY_FILE, RESULTS_FILE, PARTS_DIR = "study.json", "results.parquet", "parts"
+
+
+def study_info(study, fmus: dict) -> dict:
+    """The content of study.json for ``study`` (a study.Study) run on ``fmus`` ({kind: {digest}})."""
+    sc = study.scenario
+    info = {
+        "version": 1, "name": study.name, "spec": str(study.path), "spec_text": study.path.read_text(),
+        "description": study.description,
+        "scenario": {"name": sc.name, "path": str(sc.path), "plant": sc.plant, "controller": sc.controller,
+                     "per_controller": sc.per_controller},
+        "controllers": study.controllers, "step": study.step, "stop_time": study.stop_time,
+        "order": study.order, "seed": study.seed, "samples": study.samples, "points": study.n_points,
+        "factor_columns": study.factor_columns, "param_columns": study.param_columns,
+        "fmus": {k: v["digest"] for k, v in fmus.items()},
+        "cases": study.cases,
+    }
+    core = {k: info[k] for k in ("controllers", "step", "stop_time", "order", "cases", "fmus",
+                                 "factor_columns", "param_columns")}
+    info["fingerprint"] = hashlib.sha256(json.dumps(core, sort_keys=True).encode()).hexdigest()
+    return info
+
+
+def write_info(out: Path, info: dict) -> None:
+    (Path(out) / STUDY_FILE).write_text(json.dumps(info, indent=1) + "\n")
+
+
+def read_info(out: Path) -> dict:
+    """study.json of the study in ``out``; UsageError when there is none."""
+    p = Path(out) / STUDY_FILE
+    if not p.is_file():
+        raise UsageError(f"{out} holds no study ({STUDY_FILE} is missing); run one with "
+                         f"python cosim/sweep.py --spec STUDY.toml --out {out}")
+    return json.loads(p.read_text())
+
+
+def schema(info: dict) -> pa.Schema:
+    """The Parquet schema of a study's rows, from its study.json content."""
+    fields = [("case", pa.int64()), ("point", pa.int64()), ("sample", pa.int64()),
+              ("controller", pa.string()), ("seed", pa.int64())]
+    fields += [(c, pa.float64()) for c in info["factor_columns"]]
+    fields += [(c, pa.float64()) for c in info["param_columns"]]
+    fields += [("status", pa.string()), ("error", pa.string()), ("steps", pa.int64()),
+               ("simulated_s", pa.float64()), ("wall_s", pa.float64()), ("worker", pa.string())]
+    fields += [(k, pa.float64()) for k in METRIC_KEYS]
+    return pa.schema(fields)
+
+
+class PartWriter:
+    """One Parquet file per finished batch, written atomically: what --resume reads back."""
+
+    def __init__(self, out: Path, schema: pa.Schema):
+        self.dir = Path(out) / PARTS_DIR
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.schema = schema
+        runs = [int(p.name.split("-")[1]) for p in self.dir.glob("part-*.parquet")]
+        self.run = max(runs, default=0) + 1
+        self.seq = 0
+
+    def write(self, rows: List[dict]) -> None:
+        if not rows:
+            return
+        self.seq += 1
+        path = self.dir / f"part-{self.run:04d}-{self.seq:06d}.parquet"
+        tmp = path.with_suffix(".tmp")
+        pq.write_table(pa.Table.from_pylist(rows, schema=self.schema), tmp)
+        os.replace(tmp, path)
+
+
+def read_parts(out: Path) -> Dict[int, dict]:
+    """case -> latest row, from every part file (later runs and batches win)."""
+    done: Dict[int, dict] = {}
+    for p in sorted((Path(out) / PARTS_DIR).glob("part-*.parquet")):
+        try:
+            rows = pq.read_table(p).to_pylist()
+        except Exception as exc:  # noqa: BLE001 - a damaged part only means re-running its cases
+            print(f"warning: ignoring unreadable {p}: {exc}", file=sys.stderr)
+            continue
+        for r in rows:
+            done[int(r["case"])] = r
+    return done
+
+
+def write_results(out: Path, rows: List[dict], schema: pa.Schema) -> Path:
+    path = Path(out) / RESULTS_FILE
+    tmp = path.with_suffix(".tmp")
+    pq.write_table(pa.Table.from_pylist(sorted(rows, key=lambda r: r["case"]), schema=schema), tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def read_results(out: Path) -> List[dict]:
+    """Every row of the study in ``out``: results.parquet, else what the part files hold."""
+    path = Path(out) / RESULTS_FILE
+    if path.is_file():
+        return pq.read_table(path).to_pylist()
+    return sorted(read_parts(out).values(), key=lambda r: r["case"])

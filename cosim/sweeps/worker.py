@@ -1,0 +1,178 @@
+"""One case in a worker process: the study's FMU files there, the Masters kept between
+cases, the dask plugin that ships the FMUs, and the result row of a case.
+
+A case runs through cosim.runner.run_one, the code path of run.py, on this thread's kept
+Masters: the first case of a controller loads its FMUs, every further case resets them
+(Master.reset) with its own parameters.  The FMU files are staged once per process in a
+folder named after their digests (fmu_set_name), so a kept Master never outlives the
+FMU files it was loaded from, and workers need no shared file system.
+"""
+from __future__ import annotations
+
+import atexit
+import hashlib
+import os
+import shutil
+import signal
+import socket
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Callable, Dict, List, Optional
+
+from distributed import WorkerPlugin
+
+from cosim.metrics import METRIC_KEYS
+from cosim.runner import RunResult, run_one
+from cosim.scenarios import Scenario
+from cosim.sweeps.results import BASE_COLUMNS
+from cosim.system import fmu_file
+
+_local = threading.local()          # per thread: its kept Masters (FMU instances are not thread-safe)
+_all_masters: List[dict] = []       # every thread's, to close at exit
+_files_lock = threading.Lock()
+_fmu_root: Dict[str, Path] = {}     # "dir": this process's folder of staged FMU sets
+CASE_BLOCK = 2000                   # steps per block handed from the master to the run
+
+
+def fmu_set_name(fmus: dict) -> str:
+    """The name of a study's FMU files together, from their digests ({kind: {"digest"}})."""
+    text = " ".join(f"{kind}={fmus[kind]['digest']}" for kind in sorted(fmus))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def read_fmus(fmus: dict) -> Dict[str, bytes]:
+    """{file name: bytes} of a study's FMUs ({kind: {"path"}}), to stage or ship."""
+    return {fmu_file(kind): Path(info["path"]).read_bytes() for kind, info in fmus.items()}
+
+
+def stage_fmus(name: str, files: Dict[str, bytes]) -> Path:
+    """Write FMU set ``name`` once per process into <tmp>/<name>/; return that folder."""
+    with _files_lock:
+        root = _fmu_root.get("dir")
+        if root is None:
+            root = _fmu_root["dir"] = Path(tempfile.mkdtemp(prefix="wmr_sweep_fmus_"))
+        folder = root / name
+        folder.mkdir(exist_ok=True)
+        for filename, data in files.items():
+            p = folder / filename
+            if not p.is_file():
+                tmp = p.with_suffix(".part")
+                tmp.write_bytes(data)
+                tmp.replace(p)
+        return folder
+
+
+def _staged(name: str) -> Optional[Path]:
+    root = _fmu_root.get("dir")
+    return root / name if root is not None and (root / name).is_dir() else None
+
+
+def _masters() -> dict:
+    """This thread's kept Masters: run_one's ``masters``."""
+    m = getattr(_local, "masters", None)
+    if m is None:
+        m = _local.masters = {}
+        _all_masters.append(m)
+    return m
+
+
+def close_all() -> None:
+    """Close every kept Master of this process and remove its staged FMU files."""
+    for masters in _all_masters:
+        for m in list(masters.values()):
+            try:
+                m.close()
+            except Exception:  # noqa: BLE001 - process exit
+                pass
+        masters.clear()
+    with _files_lock:
+        for d in _fmu_root.values():
+            shutil.rmtree(d, ignore_errors=True)
+        _fmu_root.clear()
+
+
+atexit.register(close_all)
+
+
+class ShipFmus(WorkerPlugin):
+    """Dask worker plugin: puts the study's FMU files on every worker, restarted ones too.
+
+    So workers need no shared file system, only this project installed.  Workers of the
+    embedded cluster (``embedded``) also ignore SIGINT: a Ctrl-C in the terminal reaches
+    the whole process group, and the client, not each worker, winds the study down.
+    """
+
+    def __init__(self, fmus: dict, embedded: bool = False):
+        self.name = fmu_set_name(fmus)
+        self.files = read_fmus(fmus)
+        self.embedded = embedded
+
+    def setup(self, worker=None):
+        if self.embedded and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        stage_fmus(self.name, self.files)
+
+    def teardown(self, worker=None):
+        # the study is over (plugin unregistered) or the worker closes: on the embedded
+        # cluster, which runs only this study, free the FMUs and remove the extracted and
+        # shipped files (a killed worker leaves its files in the temporary folder). On a
+        # shared cluster another study may be using the same kept Masters right now.
+        if self.embedded:
+            close_all()
+
+
+def worker_id() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def case_scenario(case: dict, name: str = "case", path: Path = Path("case")) -> Scenario:
+    """A case as a scenario: its resolved plant and controller parameters, nothing else."""
+    return Scenario(name=name, path=path, plant=dict(case["plant"]),
+                    per_controller={case["controller"]: dict(case["ctrl"])})
+
+
+def case_row(case: dict, res: RunResult, wall_s: float, worker: str) -> dict:
+    """The result row of a case: its columns, how its run went, and its metrics."""
+    row = {k: case[k] for k in BASE_COLUMNS}
+    row.update(case["factors"])
+    row.update(case["params"])
+    row.update(status=res.status, error=res.error, steps=res.steps, simulated_s=res.simulated_s,
+               wall_s=wall_s, worker=worker)
+    # figures of a case that did not finish (the metrics of the steps before a failure)
+    # stay out of the study: its statistics are over finished cases only
+    row.update(res.metrics if res.status == "ok" else dict.fromkeys(METRIC_KEYS))
+    return row
+
+
+def failed_row(case: dict, error: str, worker: str = "") -> dict:
+    """The row of a case that failed without running (e.g. its worker died)."""
+    res = RunResult("", case["controller"], 0.0, 0.0, status="failed", error=error)
+    return case_row(case, res, 0.0, worker)
+
+
+def _never() -> bool:
+    return False
+
+
+def run_case(job: dict, fmus: str, case: dict, should_stop: Optional[Callable[[], bool]] = None) -> dict:
+    """Run one case (run_one on this thread's kept Masters); return its result row.
+
+    ``job``: Study.job; ``fmus``: the name of the study's FMU set staged in this process;
+    ``should_stop`` is asked before every step (default: never; the client, not the
+    worker, decides when a study stops).
+    """
+    t0 = time.perf_counter()
+    folder = _staged(fmus)
+    if folder is None:
+        return failed_row(case, f"the study's FMUs (set {fmus}) were not shipped to this worker", worker_id())
+    res = run_one(case_scenario(case), case["controller"], step=job["step"], stop_time=job["stop_time"],
+                  fmu_dir=folder, out_dir=None, order=job["order"], block=CASE_BLOCK, masters=_masters(),
+                  should_stop=should_stop or _never)
+    return case_row(case, res, time.perf_counter() - t0, worker_id())
+
+
+def run_batch(job: dict, fmus: str, cases: List[dict]) -> List[dict]:
+    """The unit of work sent to a worker: several cases, one after the other."""
+    return [run_case(job, fmus, c) for c in cases]
