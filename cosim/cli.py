@@ -14,6 +14,8 @@ from typing import Dict, Optional, Sequence
 
 from controller import registry
 from cosim.metrics import METRIC_KEYS
+from cosim.system import fmu_paths
+from fmu_src.build import DEFAULT_OUT, ensure_fmus
 
 EXIT_USAGE = 2          # bad input: nothing ran, nothing was written
 
@@ -62,14 +64,13 @@ def check_controllers(names: Sequence[str], where: str = "") -> None:
     """UsageError naming the first name that is not a controller of the registry."""
     for name in names:
         try:
-            registry.get(name)
+            registry.get(str(name))     # str: a TOML list may hold any value
         except ValueError as exc:
             raise UsageError(f"{where}: {exc}" if where else str(exc)) from None
 
 
 def check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> Dict[str, Path]:
     """{"plant" and each controller: FMU path} in ``fmu_dir``, each a loadable FMU; else UsageError."""
-    from cosim.system import fmu_paths
     try:
         return fmu_paths(fmu_dir, controllers)
     except ValueError as exc:
@@ -78,6 +79,5 @@ def check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> Dict[str, Path]:
 
 def default_fmu_dir() -> Path:
     """build/fmus of the checkout, built first if missing or built from other sources."""
-    from fmu_src.build import DEFAULT_OUT, ensure_fmus
     ensure_fmus(DEFAULT_OUT)
     return DEFAULT_OUT

@@ -43,6 +43,11 @@ def stop_signal() -> Optional[int]:
     return _stop_requested["signal"]
 
 
+def stop_requested() -> bool:
+    """Whether SIGINT or SIGTERM came since install_signal_handlers."""
+    return stop_signal() is not None
+
+
 @dataclass
 class RunResult:
     scenario: str
@@ -80,11 +85,6 @@ def error_text(exc: BaseException) -> str:
     if isinstance(exc, (CosimError, ValueError, OSError)):
         return str(exc)
     return f"{type(exc).__name__}: {exc}"
-
-
-def stop_requested() -> bool:
-    """Whether SIGINT or SIGTERM came since install_signal_handlers."""
-    return stop_signal() is not None
 
 
 def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: float,

@@ -70,6 +70,7 @@ SPEC_KEYS = ("description", "scenario", "controllers", "stop_time", "step", "ord
              "fixed", "grid", "random")
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 
+
 @dataclass
 class Factor:
     """One thing that varies: a grid axis or a random draw, acting on one or more targets."""
