@@ -252,6 +252,34 @@ def test_inprocess_results_and_reuse_equal_a_fresh_run(inproc, fmu_dir):
 
 
 @pytest.mark.slow
+def test_kept_masters_are_reset_and_a_failed_run_drops_its_own(fmu_dir):
+    """run_one's ``masters`` (what a sweep worker keeps): one Master reused while runs end
+    well, closed and dropped after a failure; every run equals one on a fresh Master."""
+    from dataclasses import replace
+
+    from cosim.runner import run_one
+    from cosim.scenarios import load
+    sc = load("paper-circle")
+    # K_v = 1e5 makes the sampled DOSM inner loop unstable: the plant FMU fails within steps
+    bad = replace(sc, per_controller={**sc.per_controller, "dosm": {**sc.per_controller.get("dosm", {}),
+                                                                  "K_v": 1e5}})
+    kw = dict(step=1e-3, stop_time=0.5, fmu_dir=fmu_dir, out_dir=None)
+    fresh = run_one(sc, "dosm", **kw)
+    masters = {}
+    runs = [run_one(sc, "dosm", masters=masters, **kw)]
+    (kept,) = masters.values()
+    runs.append(run_one(sc, "dosm", masters=masters, **kw))
+    assert list(masters.values()) == [kept]                  # reset, not loaded again
+    failed = run_one(bad, "dosm", masters=masters, **kw)
+    assert failed.status == "failed" and 0 < failed.steps < 500 and "fmi2DoStep" in failed.error
+    assert masters == {} and kept.units == {}                 # dropped and closed
+    runs.append(run_one(sc, "dosm", masters=masters, **kw))
+    assert len(masters) == 1 and next(iter(masters.values())) is not kept
+    for r in runs:
+        assert r.status == "ok" and r.steps == 500 and r.metrics == fresh.metrics
+
+
+@pytest.mark.slow
 def test_local_cluster_is_bit_identical_to_one_process(spec, inproc, fmu_dir, tmp_path):
     out = tmp_path / "cluster"
     assert sweeps.main(["--spec", str(spec), "--out", str(out), "--workers", "2", "--batch", "2",
