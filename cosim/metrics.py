@@ -11,6 +11,10 @@ METRIC_KEYS = (
     "peak_torque_after_4s_Nm", "torque_ripple_rms_after_4s_Nm", "torque_tv_per_s",
     "peak_torque_2_to_4s_Nm", "saturated_fraction",
 )
+# the signals the metrics are computed from, as the master names them (instance prefix off):
+# the commanded torques, the plant's true pose, and for a reference from inputs the
+# controller's reference output and the pose it measured (cosim/runner.py metrics_of)
+METRIC_SIGNALS = ("tau_R", "tau_L", "x_true", "y_true", "x_Z", "y_Z", "x", "y")
 
 
 def centred_moving_average(x: np.ndarray, window: int) -> np.ndarray:

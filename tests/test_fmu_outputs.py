@@ -155,6 +155,13 @@ def test_every_plant_output_obeys_eqs_1_to_3_27_28(which, request):
     assert (P("phi_R")[0], P("phi_L")[0], wR[0], wL[0]) == (0.0, 0.0, 0.0, 0.0)
     # it drove (28-34 rad/s) and turned (0.022-0.028 rad measured)
     assert np.max(np.abs(wR)) > 1.0 and np.max(np.abs(th - th[0])) > 0.01
+    # ideal sensors and motors: the truth outputs equal the measured ones, the applied
+    # torque over [t_k, t_k+1] (reported at t_k+1) is the command of t_k, exactly
+    for truth, meas in (("x_true", "x"), ("y_true", "y"), ("theta_true", "theta")):
+        assert np.array_equal(P(truth), P(meas)), truth
+    assert np.array_equal(P("tau_applied_R")[1:], tau_R[:-1])
+    assert np.array_equal(P("tau_applied_L")[1:], tau_L[:-1])
+    assert P("tau_applied_R")[0] == 0.0 and P("tau_applied_L")[0] == 0.0
     assert rows.unread(PLANT) == []
 
 
