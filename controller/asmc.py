@@ -22,6 +22,10 @@ DERIV_SENSORS = 0
 DERIV_FILTER = 1
 XI2_INIT_LAMBDA = 0
 XI2_INIT_ZERO = 1
+SWITCH_EXPLICIT = 0
+SWITCH_IMPLICIT = 1
+ACCEL_SENSORS = 0
+ACCEL_ESO = 1
 
 
 @dataclass(frozen=True)
@@ -50,6 +54,33 @@ class AsmcParams(ControllerParams):
     t_filter: float = param(0.005, "s", "time constant of the derivative filter (deriv_source = 1)",
                             lo=0.0, lo_open=True)
     tau_max: float = param(0.0, "N.m", "torque limit per wheel; 0 = no limit (as in the paper)", lo=0.0)
+    # --- beyond the paper (docs/paper-notes.md, "Beyond the paper"); the defaults are the paper's law
+    switching: int = param(SWITCH_EXPLICIT, "1",
+                           "sgn of eq (22): 0 held over the period (paper), 1 implicit (backward Euler)",
+                           choices={0: "explicit", 1: "implicit"})
+    obs_ramp: int = param(0, "1",
+                          "observer (16) over the period: 0 x1, x2 held (paper), 1 moving with their slopes",
+                          choices={0: "held", 1: "ramp"})
+    accel_source: int = param(ACCEL_SENSORS, "1",
+                              "x2_dot from: 0 acceleration sensors (paper), 1 extended state observer "
+                              "on the applied torque (reads no acceleration)",
+                              choices={0: "sensors", 1: "ESO"})
+    eso_bw: float = param(100.0, "rad/s", "bandwidth (double pole) of the ESO (accel_source = 1)",
+                          lo=0.0, hi=1.0e4, lo_open=True)
+    model_terms: int = param(0, "1",
+                             "known terms in tau1: 0 the paper's P x2 (the rest lumped into D2), "
+                             "1 the full rigid-body terms of x2_dot (reference, lambda x1_dot, h_dot, B)",
+                             choices={0: "paper P x2", 1: "rigid body"})
+    t_pose_filter: float = param(0.0, "s",
+                                 "time constant of the predictor-corrector filter of the measured "
+                                 "position of P; 0 = none", lo=0.0, hi=10.0)
+    tau_rate_max: float = param(0.0, "N.m/s", "slew-rate limit of each wheel torque; 0 = none", lo=0.0)
+    anti_windup: int = param(0, "1",
+                             "under torque limits: 0 none (paper), 1 tau2 tracks what the limited "
+                             "torque achieves (back-calculation)", choices={0: "off", 1: "back-calculation"})
+    e_max: float = param(0.0, "m",
+                         "reaching phase: the position error x1 the law acts on is clipped to this "
+                         "norm; 0 = none", lo=0.0)
 
 
 class Asmc:
@@ -59,6 +90,9 @@ class Asmc:
         self.p = p
         self.m11, self.m12 = mass_matrix(p)
         self.beta = coriolis_gain(p)
+        self.paper = (p.switching == SWITCH_EXPLICIT and not p.obs_ramp and p.accel_source == ACCEL_SENSORS
+                      and not p.model_terms and p.t_pose_filter == 0.0 and p.tau_rate_max == 0.0
+                      and not p.anti_windup and p.e_max == 0.0)
         self.reset()
 
     def reset(self) -> None:
@@ -68,19 +102,23 @@ class Asmc:
         self.tau2 = (0.0, 0.0)
         self.filt = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # (p, p_dot) filter of P: px, py, vx, vy, ax, ay
         self.tau = (0.0, 0.0)
+        self.eso = (0.0, 0.0, 0.0, 0.0)    # ESO: predicted x2 (2), D2 estimate (2)
+        self.pose_f = (0.0, 0.0, 0.0, 0.0)  # pose filter of P: position (2), velocity used to predict (2)
         self.diag = dict.fromkeys(DIAG_NAMES, 0.0)
 
     def get_state(self):
         """All internal state, as plain JSON-able values."""
         return {"started": self.started, "xi1": list(self.xi1), "xi2": list(self.xi2),
                 "tau2": list(self.tau2), "filt": list(self.filt), "tau": list(self.tau),
-                "diag": dict(self.diag)}
+                "eso": list(self.eso), "pose_f": list(self.pose_f), "diag": dict(self.diag)}
 
     def set_state(self, st) -> None:
         self.started = bool(st["started"])
         self.xi1, self.xi2, self.tau2 = (tuple(float(v) for v in st[k]) for k in ("xi1", "xi2", "tau2"))
         self.filt = tuple(float(v) for v in st["filt"])
         self.tau = tuple(float(v) for v in st["tau"])
+        self.eso = tuple(float(v) for v in st.get("eso", (0.0,) * 4))
+        self.pose_f = tuple(float(v) for v in st.get("pose_f", (0.0,) * 4))
         self.diag = {k: float(v) for k, v in st["diag"].items()}
 
     # --- the pieces of the law --------------------------------------------------
@@ -118,6 +156,8 @@ class Asmc:
 
     def step(self, t: float, h: float, m: Measurement, ref: Sample) -> Tuple[float, float]:
         """Torques (tau_R, tau_L) in N.m for the sample at t (s); advances the states over h (s)."""
+        if not self.paper:
+            return self._step_variant(t, h, m, ref)
         p = self.p
         if p.deriv_source == DERIV_FILTER:
             # filter first so that the derivative reflects the newest sample
@@ -202,6 +242,175 @@ class Asmc:
         self.xi1 = (new1[0], new1[1])
         self.xi2 = (new2[0], new2[1])
 
+    # --- the law beyond the paper (docs/paper-notes.md, "Beyond the paper") -----------------
+    def _step_variant(self, t: float, h: float, m: Measurement, ref: Sample) -> Tuple[float, float]:
+        """The law with the options of AsmcParams after tau_max; same structure as step()."""
+        p = self.p
+        d, lam = p.d, p.lam
+        c, sn = math.cos(m.theta), math.sin(m.theta)
+        if p.deriv_source == DERIV_FILTER:
+            self._advance_filter(m.x + d * c, m.y + d * sn, h)
+            vP = self.filt[2:4]
+            omega = p.r * (m.phi_dot_R - m.phi_dot_L) / (2.0 * p.b)
+        else:
+            w = m.theta_dot
+            vP = (m.x_dot - d * sn * w, m.y_dot + d * c * w)
+            omega = w
+        pP = self._filter_pose((m.x + d * c, m.y + d * sn), vP, h)
+        zp, zp_dot, zp_ddot = offset_point(ref, d)
+        x1 = (zp[0] - pP[0], zp[1] - pP[1])
+        if p.e_max > 0.0:
+            # reaching phase: far from the reference the law acts on an error of bounded norm
+            n1 = math.hypot(x1[0], x1[1])
+            if n1 > p.e_max:
+                x1 = (x1[0] * p.e_max / n1, x1[1] * p.e_max / n1)
+        x1d = (zp_dot[0] - vP[0], zp_dot[1] - vP[1])
+        x2 = (x1d[0] + lam * x1[0], x1d[1] + lam * x1[1])
+        if not self.started:
+            self.started = True
+            self.xi1 = x1
+            self.xi2 = (-lam * x1[0], -lam * x1[1]) if p.xi2_init == XI2_INIT_LAMBDA else (0.0, 0.0)
+            self.eso = (x2[0], x2[1], 0.0, 0.0)
+        hm = self._h(m.theta)
+        hinv = self._h_inverse(m.theta)
+        # E tau_prev = h M^-1 tau of the torque held over the last period (item 16)
+        Etau = _mv(hm, self._solve_m(self.tau))
+        F = self._known_terms(m.theta, omega, vP, x1d, zp_ddot, x2, hm, hinv)
+        if p.accel_source == ACCEL_SENSORS:
+            if p.deriv_source == DERIV_FILTER:
+                aP = self.filt[4:6]
+            else:
+                w, wd = m.theta_dot, m.theta_ddot
+                aP = (m.x_ddot - d * (c * w * w + sn * wd), m.y_ddot - d * (sn * w * w - c * wd))
+            x2d = (zp_ddot[0] - aP[0] + lam * x1d[0], zp_ddot[1] - aP[1] + lam * x1d[1])
+            D2 = (x2d[0] - F[0] - Etau[0], x2d[1] - F[1] - Etau[1])
+        else:
+            D2 = self._eso_correct(x2, h)
+            x2d = (F[0] + Etau[0] + D2[0], F[1] + Etau[1] + D2[1])
+        xi1, xi2 = self.xi1, self.xi2
+        e1 = (xi1[0] - x1[0], xi1[1] - x1[1])
+        xi2d = (-p.a2 * math.tanh(p.b_obs * e1[0]), -p.a2 * math.tanh(p.b_obs * e1[1]))
+        k1, k2 = p.k1, p.k2
+        # s (19) at the sample, and tau1 (21) with the known terms F in place of P x2
+        sv = (x2d[0] + k2 * (x2[0] + xi2[0]) + k1 * x1[0] + xi2d[0],
+              x2d[1] + k2 * (x2[1] + xi2[1]) + k1 * x1[1] + xi2d[1])
+        tau1 = (-F[0] - k2 * (x2[0] + xi2[0]) - k1 * x1[0] - xi2d[0],
+                -F[1] - k2 * (x2[1] + xi2[1]) - k1 * x1[1] - xi2d[1])
+        K = p.eps + p.k3 + p.mu
+        ea = math.exp(-p.alpha * h)
+        g = -math.expm1(-p.alpha * h) / p.alpha * K
+        if p.switching == SWITCH_IMPLICIT:
+            # s over the period = tau2 + D2 (tau1 cancels the rest): solve (22) by backward Euler
+            t2 = (implicit_tau2(self.tau2[0], D2[0], ea, g), implicit_tau2(self.tau2[1], D2[1], ea, g))
+            t2_next = t2
+        else:
+            t2 = self._tau2_mean(h, sv)
+            t2_next = (ea * self.tau2[0] - g * sgn(sv[0]), ea * self.tau2[1] - g * sgn(sv[1]))
+        wv = _mv(hinv, (tau1[0] + t2[0], tau1[1] + t2[1]))
+        tau_c = (self.m11 * wv[0] + self.m12 * wv[1], self.m12 * wv[0] + self.m11 * wv[1])
+        tau = tau_c
+        if p.tau_rate_max > 0.0:
+            dt = p.tau_rate_max * h
+            tau = tuple(min(max(tau[i], self.tau[i] - dt), self.tau[i] + dt) for i in (0, 1))
+        tau = saturate(tau, p.tau_max)
+        if p.anti_windup and tau != tau_c:
+            # back-calculation: tau2 is what the limited torque achieves beyond tau1
+            Eap = _mv(hm, self._solve_m(tau))
+            t2_next = (Eap[0] - tau1[0], Eap[1] - tau1[1])
+        self._record(m, ref, x1, xi1, xi2, sv, tau)
+        self.tau2 = t2_next
+        self._advance_observer(h, x1, x2, x1d if p.obs_ramp else (0.0, 0.0),
+                               x2d if p.obs_ramp else (0.0, 0.0))
+        if p.accel_source == ACCEL_ESO:
+            Eap = _mv(hm, self._solve_m(tau))
+            self._eso_predict(h, (F[0] + Eap[0], F[1] + Eap[1]))
+        self.tau = tau
+        return tau
+
+    def _filter_pose(self, pP, vP, h: float):
+        """Position of P: predicted with the measured velocity, corrected toward the measurement."""
+        if self.p.t_pose_filter <= 0.0:
+            return pP
+        if not self.started:
+            self.pose_f = (pP[0], pP[1], vP[0], vP[1])
+            return pP
+        kf = -math.expm1(-h / self.p.t_pose_filter)
+        fx, fy, vx, vy = self.pose_f
+        # the prediction uses the mean of the velocities at both ends of the period
+        px = fx + 0.5 * h * (vx + vP[0])
+        py = fy + 0.5 * h * (vy + vP[1])
+        px += kf * (pP[0] - px)
+        py += kf * (pP[1] - py)
+        self.pose_f = (px, py, vP[0], vP[1])
+        return px, py
+
+    def _known_terms(self, theta, omega, vP, x1d, zp_ddot, x2, hm, hinv):
+        """F in x2_dot = F + E tau + D2: the paper's P x2 (item 11) or the rigid-body terms.
+
+        Rigid body without slip: p_P_dot = -h phi_dot, so phi_dot = -h^-1 p_P_dot and
+        x2_dot = zp_ddot + lambda x1_dot + h_dot phi_dot - h M^-1 B phi_dot + h M^-1 tau.
+        """
+        if not self.p.model_terms:
+            u = _mv(hinv, x2)
+            bu = (self.beta * omega * u[1], -self.beta * omega * u[0])
+            hx = _mv(hm, self._solve_m(bu))
+            return (-hx[0], -hx[1])  # P x2 = -h M^-1 B h^-1 x2
+        phi = _mv(hinv, vP)
+        phi = (-phi[0], -phi[1])
+        bphi = (self.beta * omega * phi[1], -self.beta * omega * phi[0])
+        hb = _mv(hm, self._solve_m(bphi))
+        hdp = _mv(self._h_dtheta(theta), phi)
+        lam = self.p.lam
+        return (zp_ddot[0] + lam * x1d[0] + omega * hdp[0] - hb[0],
+                zp_ddot[1] + lam * x1d[1] + omega * hdp[1] - hb[1])
+
+    def _h_dtheta(self, theta: float):
+        """d h_w / d theta, row-major 4-tuple."""
+        p = self.p
+        c, s = math.cos(theta), math.sin(theta)
+        r2, rb = 0.5 * p.r, p.r / (2.0 * p.b)
+        d = p.d
+        return (s * r2 + d * c * rb, s * r2 - d * c * rb,
+                -(c * r2 - d * s * rb), -(c * r2 + d * s * rb))
+
+    def _eso_gains(self, h: float):
+        """(L1, L2) of the discrete ESO with both poles at z = exp(-eso_bw h)."""
+        z = math.exp(-self.p.eso_bw * h)
+        return 1.0 - z * z, (1.0 - z) * (1.0 - z) / h
+
+    def _eso_correct(self, x2, h: float):
+        """Correct the ESO with the measured x2; returns the D2 estimate (m/s2)."""
+        l1, l2 = self._eso_gains(h)
+        xp, yp, dx, dy = self.eso
+        ex, ey = x2[0] - xp, x2[1] - yp
+        self.eso = (xp + l1 * ex, yp + l1 * ey, dx + l2 * ex, dy + l2 * ey)
+        return self.eso[2], self.eso[3]
+
+    def _eso_predict(self, h: float, known) -> None:
+        """x2 at the next sample from x2_dot = F + E tau_applied + D2, all held over h."""
+        xh, yh, dx, dy = self.eso
+        self.eso = (xh + h * (known[0] + dx), yh + h * (known[1] + dy), dx, dy)
+
+    def _advance_observer(self, h: float, x1, x2, x1d, x2d) -> None:
+        """Observer (16) by RK4 over h with x1, x2 moving at slopes x1d, x2d (0 = held)."""
+        p = self.p
+        a1, a2, bo = p.a1, p.a2, p.b_obs
+        new1, new2 = [], []
+        for i in (0, 1):
+            z1, z2, xs, vs, xsd, vsd = self.xi1[i], self.xi2[i], x1[i], x2[i], x1d[i], x2d[i]
+
+            def f(u1, u2, tau):
+                xa = xs + xsd * tau
+                return u2 - a1 * (u1 - xa) + vs + vsd * tau, -a2 * math.tanh(bo * (u1 - xa))
+            k1a, k1b = f(z1, z2, 0.0)
+            k2a, k2b = f(z1 + 0.5 * h * k1a, z2 + 0.5 * h * k1b, 0.5 * h)
+            k3a, k3b = f(z1 + 0.5 * h * k2a, z2 + 0.5 * h * k2b, 0.5 * h)
+            k4a, k4b = f(z1 + h * k3a, z2 + h * k3b, h)
+            new1.append(z1 + h / 6.0 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a))
+            new2.append(z2 + h / 6.0 * (k1b + 2.0 * k2b + 2.0 * k3b + k4b))
+        self.xi1 = (new1[0], new1[1])
+        self.xi2 = (new2[0], new2[1])
+
     def _h(self, theta: float):
         """h_w = -A(theta) T, eq (7) for the offset point (notes item 9), row-major 4-tuple."""
         p = self.p
@@ -234,6 +443,20 @@ class Asmc:
         dg["xi2_1"], dg["xi2_2"] = xi2
         dg["D1_1"], dg["D1_2"] = -lam * x1[0], -lam * x1[1]
         dg["tau2_1"], dg["tau2_2"] = self.tau2
+
+
+def implicit_tau2(tau2: float, d2: float, ea: float, g: float) -> float:
+    """tau2 after one period of (22) by backward Euler, sgn taken at the period's end.
+
+    With s = tau2_next + d2: tau2_next = ea tau2 - g sigma, sigma in Sgn(s_next).  When
+    |ea tau2 + d2| <= g the reaching term can reach s = 0 within the period and does,
+    exactly (sigma = (ea tau2 + d2)/g); otherwise sigma = sgn(ea tau2 + d2).
+    Acary and Brogliato (2010).
+    """
+    z = ea * tau2 + d2
+    if abs(z) <= g:
+        return -d2
+    return ea * tau2 - g * (1.0 if z > 0.0 else -1.0)
 
 
 def _mv(a, v):
