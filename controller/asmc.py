@@ -67,6 +67,9 @@ class AsmcParams(ControllerParams):
                               choices={0: "sensors", 1: "ESO"})
     eso_bw: float = param(100.0, "rad/s", "bandwidth (double pole) of the ESO (accel_source = 1)",
                           lo=0.0, hi=1.0e4, lo_open=True)
+    x2_source: int = param(0, "1",
+                           "x2 the law acts on: 0 measured (paper), 1 the ESO's estimate, filtered by "
+                           "the model (accel_source = 1)", choices={0: "measured", 1: "ESO"})
     model_terms: int = param(0, "1",
                              "known terms in tau1: 0 the paper's P x2 (the rest lumped into D2), "
                              "1 the full rigid-body terms of x2_dot (reference, lambda x1_dot, h_dot, B)",
@@ -78,11 +81,6 @@ class AsmcParams(ControllerParams):
     anti_windup: int = param(0, "1",
                              "under torque limits: 0 none (paper), 1 tau2 tracks what the limited "
                              "torque achieves (back-calculation)", choices={0: "off", 1: "back-calculation"})
-    e_max: float = param(0.0, "m",
-                         "reaching phase: the position error x1 the law acts on is clipped to this "
-                         "norm; 0 = none", lo=0.0)
-
-
 class Asmc:
     """The ASMC law with its observer, as a sampled controller."""
 
@@ -91,8 +89,8 @@ class Asmc:
         self.m11, self.m12 = mass_matrix(p)
         self.beta = coriolis_gain(p)
         self.paper = (p.switching == SWITCH_EXPLICIT and not p.obs_ramp and p.accel_source == ACCEL_SENSORS
-                      and not p.model_terms and p.t_pose_filter == 0.0 and p.tau_rate_max == 0.0
-                      and not p.anti_windup and p.e_max == 0.0)
+                      and not p.model_terms and not p.x2_source and p.t_pose_filter == 0.0 and p.tau_rate_max == 0.0
+                      and not p.anti_windup)
         self.reset()
 
     def reset(self) -> None:
@@ -259,11 +257,6 @@ class Asmc:
         pP = self._filter_pose((m.x + d * c, m.y + d * sn), vP, h)
         zp, zp_dot, zp_ddot = offset_point(ref, d)
         x1 = (zp[0] - pP[0], zp[1] - pP[1])
-        if p.e_max > 0.0:
-            # reaching phase: far from the reference the law acts on an error of bounded norm
-            n1 = math.hypot(x1[0], x1[1])
-            if n1 > p.e_max:
-                x1 = (x1[0] * p.e_max / n1, x1[1] * p.e_max / n1)
         x1d = (zp_dot[0] - vP[0], zp_dot[1] - vP[1])
         x2 = (x1d[0] + lam * x1[0], x1d[1] + lam * x1[1])
         if not self.started:
@@ -271,6 +264,11 @@ class Asmc:
             self.xi1 = x1
             self.xi2 = (-lam * x1[0], -lam * x1[1]) if p.xi2_init == XI2_INIT_LAMBDA else (0.0, 0.0)
             self.eso = (x2[0], x2[1], 0.0, 0.0)
+        if p.accel_source == ACCEL_ESO:
+            D2 = self._eso_correct(x2, h)
+            if p.x2_source:
+                x2 = self.eso[0:2]
+                x1d = (x2[0] - lam * x1[0], x2[1] - lam * x1[1])
         hm = self._h(m.theta)
         hinv = self._h_inverse(m.theta)
         # E tau_prev = h M^-1 tau of the torque held over the last period (item 16)
@@ -285,7 +283,6 @@ class Asmc:
             x2d = (zp_ddot[0] - aP[0] + lam * x1d[0], zp_ddot[1] - aP[1] + lam * x1d[1])
             D2 = (x2d[0] - F[0] - Etau[0], x2d[1] - F[1] - Etau[1])
         else:
-            D2 = self._eso_correct(x2, h)
             x2d = (F[0] + Etau[0] + D2[0], F[1] + Etau[1] + D2[1])
         xi1, xi2 = self.xi1, self.xi2
         e1 = (xi1[0] - x1[0], xi1[1] - x1[1])
