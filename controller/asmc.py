@@ -264,6 +264,7 @@ class Asmc:
             self.xi1 = x1
             self.xi2 = (-lam * x1[0], -lam * x1[1]) if p.xi2_init == XI2_INIT_LAMBDA else (0.0, 0.0)
             self.eso = (x2[0], x2[1], 0.0, 0.0)
+        self.x2_meas = x2
         if p.accel_source == ACCEL_ESO:
             D2 = self._eso_correct(x2, h)
             if p.x2_source:
@@ -274,14 +275,17 @@ class Asmc:
         # E tau_prev = h M^-1 tau of the torque held over the last period (item 16)
         Etau = _mv(hm, self._solve_m(self.tau))
         F = self._known_terms(m.theta, omega, vP, x1d, zp_ddot, x2, hm, hinv)
+        # D2 as the accelerometers see it; the ESO variant computes it for diagnosis only
+        if p.deriv_source == DERIV_FILTER:
+            aP = self.filt[4:6]
+        else:
+            w, wd = m.theta_dot, m.theta_ddot
+            aP = (m.x_ddot - d * (c * w * w + sn * wd), m.y_ddot - d * (sn * w * w - c * wd))
+        x2d_meas = (zp_ddot[0] - aP[0] + lam * x1d[0], zp_ddot[1] - aP[1] + lam * x1d[1])
+        self.d2_meas = (x2d_meas[0] - F[0] - Etau[0], x2d_meas[1] - F[1] - Etau[1])
         if p.accel_source == ACCEL_SENSORS:
-            if p.deriv_source == DERIV_FILTER:
-                aP = self.filt[4:6]
-            else:
-                w, wd = m.theta_dot, m.theta_ddot
-                aP = (m.x_ddot - d * (c * w * w + sn * wd), m.y_ddot - d * (sn * w * w - c * wd))
-            x2d = (zp_ddot[0] - aP[0] + lam * x1d[0], zp_ddot[1] - aP[1] + lam * x1d[1])
-            D2 = (x2d[0] - F[0] - Etau[0], x2d[1] - F[1] - Etau[1])
+            x2d = x2d_meas
+            D2 = self.d2_meas
         else:
             x2d = (F[0] + Etau[0] + D2[0], F[1] + Etau[1] + D2[1])
         xi1, xi2 = self.xi1, self.xi2
@@ -293,6 +297,7 @@ class Asmc:
               x2d[1] + k2 * (x2[1] + xi2[1]) + k1 * x1[1] + xi2d[1])
         tau1 = (-F[0] - k2 * (x2[0] + xi2[0]) - k1 * x1[0] - xi2d[0],
                 -F[1] - k2 * (x2[1] + xi2[1]) - k1 * x1[1] - xi2d[1])
+        self.d2_hat, self.x2_used, self.tau1 = D2, x2, tau1
         K = p.eps + p.k3 + p.mu
         ea = math.exp(-p.alpha * h)
         g = -math.expm1(-p.alpha * h) / p.alpha * K

@@ -1,0 +1,273 @@
+"""The ASMC options beyond the paper (docs/paper-notes.md, "Beyond the paper").
+
+Each option has a test that fails when its sign, wheel or gain is wrong; the closed-loop
+figures use the in-process loop (the FMU loop equals it, last test).
+"""
+from __future__ import annotations
+
+import json
+import math
+import random
+
+import numpy as np
+import pytest
+
+from controller.asmc import Asmc, AsmcParams, implicit_tau2
+from controller.common import MEAS_NAMES, Measurement
+from controller.reference import BUILTIN, CIRCLE
+from cosim import scenarios
+from cosim.inprocess import run_closed_loop
+from cosim.runner import metrics_of, run_one
+from plant.wmr import OUTPUT_NAMES, Plant, PlantParams
+
+CASE1 = dict(x0=5.0, y0=-3.2, theta0=math.pi / 2)
+PERFECT_VARIANT = dict(switching=1, obs_ramp=1, accel_source=1)
+_IDX = tuple(OUTPUT_NAMES.index(n) for n in MEAS_NAMES)
+
+
+def lab(name="lab-circle"):
+    s = scenarios.load(name)
+    return s, dict(s.plant), s.controller_params("asmc")
+
+
+def metrics(ctrl, tc, stop=20.0, plant=None, kind="asmc"):
+    pl = dict(CASE1) if plant is None else plant
+    a = run_closed_loop(kind, CIRCLE, stop, 1e-3, plant=pl, ctrl=ctrl, controller_period=tc)
+    return metrics_of(a, CIRCLE, 1e-3, pl), a
+
+
+class _Snap:
+    """What a test reads of the law after one sample (the law object itself moves on)."""
+
+    def __init__(self, law):
+        self.d2_hat, self.d2_meas, self.x2_used, self.x2_meas = law.d2_hat, law.d2_meas, law.x2_used, law.x2_meas
+        self.tau1, self.tau2, self.eso = law.tau1, law.tau2, law.eso
+        self._h, self._solve_m = law._h, law._solve_m
+
+
+def law_in_loop(ctrl, n, tc=0.005, plant=None, meas_hook=None):
+    """Run law and plant for n controller samples; yields (k, measurement, tau) per sample."""
+    pl = Plant(PlantParams.from_dict(plant or CASE1))
+    pl.reset(0.0)
+    law = Asmc(AsmcParams.from_dict(ctrl))
+    every = int(round(tc / 1e-3))
+    out = []
+    for k in range(n):
+        t = k * tc
+        y = pl.outputs()
+        m = Measurement(*[y[i] for i in _IDX])
+        tau = law.step(t, tc, m, BUILTIN[CIRCLE](t))
+        out.append((m, tau, _Snap(law)))
+        for j in range(every):
+            pl.step(t + j * 1e-3, 1e-3, tau[0], tau[1])
+    return out
+
+
+# --- implicit switching -------------------------------------------------------------------
+
+def test_implicit_switching_reaches_s_zero_in_one_step_within_its_reach():
+    ea, g = math.exp(-100.0 * 0.005), 1.97
+    for tau2, d2 in ((0.0, 1.5), (0.7, -2.3), (-3.0, 1.0)):
+        new = implicit_tau2(tau2, d2, ea, g)
+        assert abs(ea * tau2 + d2) <= g
+        assert new + d2 == 0.0          # s over the period = tau2 + D2: exactly zero
+    # out of reach: one full reaching step toward s = 0, in the right direction
+    new = implicit_tau2(0.0, 5.0, ea, g)
+    assert new == pytest.approx(-g, abs=0.0) and abs(new + 5.0) < 5.0
+    new = implicit_tau2(0.0, -5.0, ea, g)
+    assert new == pytest.approx(g, abs=0.0)
+
+
+def test_implicit_law_removes_the_discretization_chattering():
+    """Paper circle at Tc = 10 ms: the paper law 0.94 m / 58 N.m; implicit + observer ramp."""
+    m, _ = metrics(dict(switching=1, obs_ramp=1), 0.010, stop=20.0)
+    assert m["max_error_after_10s_m"] <= 0.015
+    assert m["torque_ripple_rms_after_4s_Nm"] <= 0.1
+
+
+def test_observer_ramp_halves_the_error_of_the_held_observer():
+    """The paper's sgn law at 5 ms: 0.246 m held, 0.047 m with x1, x2 moving (sign check)."""
+    held, _ = metrics({}, 0.005, stop=20.0)
+    ramp, _ = metrics(dict(obs_ramp=1), 0.005, stop=20.0)
+    assert ramp["max_error_after_10s_m"] < 0.06 < held["max_error_after_10s_m"]
+
+
+# --- ESO: no acceleration input -----------------------------------------------------------
+
+@pytest.mark.parametrize("bw,h", [(20.0, 0.005), (100.0, 0.001), (60.0, 0.01)])
+def test_eso_error_decays_at_its_designed_rate(bw, h):
+    law = Asmc(AsmcParams(accel_source=1, eso_bw=bw))
+    # the error map of one correct + predict cycle on x2_dot = D2 (constant), probed linearly
+    d2 = (1.3, -0.4)
+    cols = []
+    for e0 in ((1e-3, 0.0), (0.0, 1e-3)):
+        x2 = 0.0
+        law.eso = (x2 - e0[0], 0.0, d2[0] - e0[1], 0.0)   # errors: x2 - x2hat, D2 - D2hat
+        law._eso_correct((x2, 0.0), h)
+        law._eso_predict(h, (0.0, 0.0))
+        x2n = x2 + h * d2[0]
+        cols.append(((x2n - law.eso[0]) / 1e-3, (d2[0] - law.eso[2]) / 1e-3))
+    A = np.array(cols).T
+    z = math.exp(-bw * h)
+    assert np.trace(A) == pytest.approx(2 * z, rel=1e-9)
+    assert np.linalg.det(A) == pytest.approx(z * z, rel=1e-9)
+    # and on a long run the D2 estimate converges like k z^k
+    law.eso = (0.0, 0.0, 0.0, 0.0)
+    x2 = 0.0
+    for k in range(1, 200):
+        law._eso_correct((x2, 0.0), h)
+        law._eso_predict(h, (0.0, 0.0))
+        x2 += h * d2[0]
+    assert abs(law.eso[2] - d2[0]) <= 1e-9 + 5 * 200 * z ** 199 * abs(d2[0])
+
+
+def test_eso_estimate_equals_the_measured_disturbance():
+    """Perfect sensors: the ESO's D2 (driven by the applied torque) matches D2 from the
+    accelerometers; a wrong sign or wheel of E tau makes them differ by tens of m/s2."""
+    ctrl = dict(PERFECT_VARIANT, eso_bw=100.0)
+    steps = law_in_loop(ctrl, 1200, tc=0.005)
+    errs = []
+    for m, tau, law in steps[600:]:
+        errs.append(abs(law.d2_hat[0] - law.d2_meas[0]) + abs(law.d2_hat[1] - law.d2_meas[1]))
+    assert max(errs) < 0.1     # m/s2; D2 itself swings over +-1.3 m/s2 here
+
+
+def test_variant_torque_ignores_the_acceleration_inputs():
+    ctrl = dict(PERFECT_VARIANT, model_terms=1, x2_source=1)
+    pl = Plant(PlantParams.from_dict(CASE1))
+    pl.reset(0.0)
+    a, b = Asmc(AsmcParams.from_dict(ctrl)), Asmc(AsmcParams.from_dict(ctrl))
+    rng = random.Random(3)
+    for k in range(400):
+        t = k * 0.005
+        y = pl.outputs()
+        m = Measurement(*[y[i] for i in _IDX])
+        junk = m._replace(x_ddot=rng.uniform(-1e3, 1e3), y_ddot=rng.uniform(-1e3, 1e3),
+                          theta_ddot=rng.uniform(-1e3, 1e3))
+        ta = a.step(t, 0.005, m, BUILTIN[CIRCLE](t))
+        tb = b.step(t, 0.005, junk, BUILTIN[CIRCLE](t))
+        assert ta == tb
+        for j in range(5):
+            pl.step(t + j * 1e-3, 1e-3, ta[0], ta[1])
+
+
+@pytest.mark.parametrize("tc", [0.001, 0.005, 0.010])
+def test_acceleration_free_variant_meets_the_perfect_sensor_target(tc):
+    m, _ = metrics(PERFECT_VARIANT, tc, stop=20.0)
+    assert m["max_error_after_10s_m"] <= 0.015
+    assert m["torque_ripple_rms_after_4s_Nm"] <= 0.1
+
+
+def test_eso_x2_is_the_measured_x2_when_the_sensors_are_perfect():
+    steps = law_in_loop(dict(PERFECT_VARIANT, x2_source=1, eso_bw=20.0), 1200)
+    d = [max(abs(law.x2_used[i] - law.x2_meas[i]) for i in (0, 1)) for _, _, law in steps[1000:]]  # after the slip onset transient
+    assert max(d) < 0.02      # m/s; a wrong sign of the prediction gives > 1
+
+
+# --- known rigid-body terms ---------------------------------------------------------------
+
+def test_rigid_body_terms_leave_no_disturbance_without_slip():
+    """No slip, no disturbance torque: x2_dot = F + E tau exactly up to the sampling, so the
+    D2 the accelerometers see is ~0; the paper's P x2 leaves the reference terms in it."""
+    plant = dict(CASE1, slip_on=0, dist_on=0)
+    worst = {}
+    for mt in (0, 1):
+        steps = law_in_loop(dict(switching=1, obs_ramp=1, model_terms=mt), 600, tc=0.001, plant=plant)
+        worst[mt] = max(max(abs(v) for v in law.d2_meas) for _, _, law in steps[100:])
+    assert worst[1] < 1e-2 and worst[0] > 0.5
+
+
+# --- pose filter --------------------------------------------------------------------------
+
+def test_pose_filter_has_no_lag_at_constant_velocity_and_reduces_noise():
+    law = Asmc(AsmcParams(t_pose_filter=0.1))
+    h, v = 0.005, (1.2, -0.7)
+    rng = random.Random(5)
+    law.started = False
+    est = []
+    for k in range(2000):
+        true = (3.0 + v[0] * k * h, -1.0 + v[1] * k * h)
+        meas = (true[0] + rng.gauss(0, 0.002), true[1] + rng.gauss(0, 0.002))
+        out = law._filter_pose(meas, v, h)
+        law.started = True
+        est.append((out[0] - true[0], out[1] - true[1]))
+    e = np.array(est[500:])
+    assert abs(e.mean(axis=0)).max() < 3e-4          # no lag (a wrong sign lags by v h / kf)
+    assert e.std(axis=0).max() < 0.002 / 3           # and the noise is down by > 3
+
+
+# --- limits --------------------------------------------------------------------------------
+
+def test_slew_and_saturation_limits_hold_at_every_step():
+    s, plant, ctrl = lab()
+    ctrl = dict(ctrl, tau_rate_max=700.0, tau_max=20.0)
+    a = run_closed_loop("asmc", CIRCLE, 6.0, 1e-3, plant=plant, ctrl=ctrl, controller_period=0.005)
+    tau = np.vstack([a["tau_R"], a["tau_L"]])
+    assert np.abs(tau).max() <= 20.0
+    assert np.abs(tau).max() == 20.0                  # the limit was reached
+    assert np.abs(np.diff(tau, axis=1)).max() <= 700.0 * 0.005 * (1 + 1e-12)
+    assert np.abs(np.diff(tau, axis=1)).max() >= 0.99 * 700.0 * 0.005   # and the slew was active
+
+
+def test_anti_windup_tau2_is_what_the_limited_torque_achieves():
+    ctrl = dict(PERFECT_VARIANT, tau_max=8.0, anti_windup=1)
+    steps = law_in_loop(ctrl, 300)
+    n_sat = 0
+    for m, tau, law in steps:
+        if max(abs(tau[0]), abs(tau[1])) >= 8.0:
+            n_sat += 1
+            hm = law._h(m.theta)
+            e = law._solve_m(tau)
+            Et = (hm[0] * e[0] + hm[1] * e[1], hm[2] * e[0] + hm[3] * e[1])
+            for i in (0, 1):
+                assert law.tau2[i] == pytest.approx(Et[i] - law.tau1[i], abs=1e-9)
+    assert n_sat > 10
+
+
+def test_slew_limit_lowers_the_slip_onset_peak():
+    free, _ = metrics(PERFECT_VARIANT, 0.005, stop=12.0)
+    slew, _ = metrics(dict(PERFECT_VARIANT, tau_rate_max=700.0), 0.005, stop=12.0)
+    assert slew["peak_torque_2_to_4s_Nm"] <= 30.0 < free["peak_torque_2_to_4s_Nm"]
+    assert slew["max_error_after_10s_m"] <= 0.015
+
+
+# --- state and FMU ------------------------------------------------------------------------
+
+def test_state_restore_mid_run_reproduces_the_rest_bit_for_bit():
+    s, plant, ctrl = lab()
+    ctrl = dict(ctrl, trajectory=CIRCLE)
+    pp = PlantParams.from_dict(plant)
+    pl, law = Plant(pp), Asmc(AsmcParams.from_dict(ctrl))
+    pl.reset(0.0)
+    ref = BUILTIN[CIRCLE]
+
+    def run(pl, law, k0, k1):
+        out = []
+        for k in range(k0, k1):
+            t = k * 0.005
+            y = pl.outputs()
+            tau = law.step(t, 0.005, Measurement(*[y[i] for i in _IDX]), ref(t))
+            out.append(tau)
+            for j in range(5):
+                pl.step(t + j * 1e-3, 1e-3, tau[0], tau[1])
+        return out
+    run(pl, law, 0, 500)
+    snap_law = json.loads(json.dumps(law.get_state()))
+    snap_pl = json.loads(json.dumps(pl.get_state()))
+    rest = run(pl, law, 500, 800)
+    pl2, law2 = Plant(pp), Asmc(AsmcParams.from_dict(ctrl))
+    pl2.reset(0.0)
+    pl2.set_state(snap_pl)
+    law2.set_state(snap_law)
+    assert run(pl2, law2, 500, 800) == rest
+
+
+@pytest.mark.slow
+def test_fmu_loop_equals_the_inprocess_loop_under_lab_conditions(fmu_dir):
+    s = scenarios.load("lab-circle")
+    res = run_one(s, "asmc", step=1e-3, stop_time=3.0, fmu_dir=fmu_dir, out_dir=None, keep_arrays=True)
+    assert res.status == "ok"
+    ref = run_closed_loop("asmc", None, 3.0, 1e-3, plant=s.plant, ctrl=s.controller_params("asmc"),
+                          controller_period=s.controller_period)
+    for name in ("tau_R", "tau_L", "x_true", "y_true"):
+        np.testing.assert_allclose(res.arrays[name], ref[name], rtol=0, atol=1e-9)
