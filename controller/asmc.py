@@ -312,8 +312,8 @@ class Asmc:
         tau_c = (self.m11 * wv[0] + self.m12 * wv[1], self.m12 * wv[0] + self.m11 * wv[1])
         tau = tau_c
         if p.tau_rate_max > 0.0:
-            dt = p.tau_rate_max * h
-            tau = tuple(min(max(tau[i], self.tau[i] - dt), self.tau[i] + dt) for i in (0, 1))
+            tau = (slew_magnitude(tau[0], self.tau[0], p.tau_rate_max * h),
+                   slew_magnitude(tau[1], self.tau[1], p.tau_rate_max * h))
         tau = saturate(tau, p.tau_max)
         if p.anti_windup and tau != tau_c:
             # back-calculation: tau2 is what the limited torque achieves beyond tau1
@@ -445,6 +445,19 @@ class Asmc:
         dg["xi2_1"], dg["xi2_2"] = xi2
         dg["D1_1"], dg["D1_2"] = -lam * x1[0], -lam * x1[1]
         dg["tau2_1"], dg["tau2_2"] = self.tau2
+
+
+def slew_magnitude(u: float, prev: float, step: float) -> float:
+    """u with the growth of |u| over one period limited to step (N.m); falls are free.
+
+    Limiting the fall too puts a rate limiter into the loop, which at large errors and
+    without a torque limit turned into a growing oscillation (docs/paper-notes.md).
+    """
+    if u * prev < 0.0:
+        return min(max(u, -step), step)
+    if abs(u) <= abs(prev):
+        return u
+    return min(u, prev + step) if u > prev else max(u, prev - step)
 
 
 def implicit_tau2(tau2: float, d2: float, ea: float, g: float) -> float:
