@@ -205,8 +205,15 @@ def test_slew_and_saturation_limits_hold_at_every_step():
     tau = np.vstack([a["tau_R"], a["tau_L"]])
     assert np.abs(tau).max() <= 20.0
     assert np.abs(tau).max() == 20.0                  # the limit was reached
-    assert np.abs(np.diff(tau, axis=1)).max() <= 700.0 * 0.005 * (1 + 1e-12)
-    assert np.abs(np.diff(tau, axis=1)).max() >= 0.99 * 700.0 * 0.005   # and the slew was active
+    # |tau| grows by at most tau_rate_max Tc per period (falls are free); across a sign
+    # change it starts again from zero
+    prev, new = tau[:, :-1:5], tau[:, 5::5]      # held values of consecutive periods
+    same = prev * new >= 0.0
+    growth = np.where(same, np.abs(new) - np.abs(prev), np.abs(new))
+    dt = 700.0 * 0.005
+    assert growth.max() <= dt * (1 + 1e-12)
+    assert growth.max() >= 0.99 * dt                 # and the slew was active
+    assert (-growth).max() > 1.5 * dt                # falls are not limited
 
 
 def test_anti_windup_tau2_is_what_the_limited_torque_achieves():
