@@ -33,7 +33,7 @@ UNITS: Dict[str, Dict[str, int]] = {
     "1/s": {"s": -1}, "1/s2": {"s": -2}, "1/m": {"m": -1}, "1/m2": {"m": -2},
     "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "m/s3": {"m": 1, "s": -3},
     "rad/s": {"rad": 1, "s": -1}, "rad/s2": {"rad": 1, "s": -2},
-    "N.m": {"kg": 1, "m": 2, "s": -2}, "kg.m2": {"kg": 1, "m": 2},
+    "N.m": {"kg": 1, "m": 2, "s": -2}, "N.m/s": {"kg": 1, "m": 2, "s": -3}, "kg.m2": {"kg": 1, "m": 2},
 }
 
 INSTANTIATED, INITIALIZATION, RUNNING, FAILED, TERMINATED = range(5)

@@ -43,7 +43,8 @@ def replay_main(argv: Sequence[str]) -> int:
         print(f"warning: the {', '.join(changed)} FMU(s) differ from those the study ran with", file=sys.stderr)
     kind = case["controller"]
     base = info["scenario"]
-    sc = case_scenario(case, name=f"{base['name']}-case{case['case']}", path=Path(base["path"]))
+    sc = case_scenario(case, name=f"{base['name']}-case{case['case']}", path=Path(base["path"]),
+                       controller_period=info.get("controller_period"))
     out.mkdir(parents=True, exist_ok=True)
     install_signal_handlers()
     res = run_one(sc, kind, step=info["step"], stop_time=info["stop_time"],

@@ -34,6 +34,7 @@ def study_info(study, fmus: dict) -> dict:
         "scenario": {"name": sc.name, "path": str(sc.path), "plant": sc.plant, "controller": sc.controller,
                      "per_controller": sc.per_controller},
         "controllers": study.controllers, "step": study.step, "stop_time": study.stop_time,
+        "controller_period": study.controller_period,
         "order": study.order, "seed": study.seed, "samples": study.samples, "points": study.n_points,
         "factor_columns": study.factor_columns, "param_columns": study.param_columns,
         "fmus": {k: v["digest"] for k, v in fmus.items()},
@@ -41,6 +42,8 @@ def study_info(study, fmus: dict) -> dict:
     }
     core = {k: info[k] for k in ("controllers", "step", "stop_time", "order", "cases", "fmus",
                                  "factor_columns", "param_columns")}
+    if study.controller_period is not None:   # studies without one keep their fingerprint
+        core["controller_period"] = study.controller_period
     info["fingerprint"] = hashlib.sha256(json.dumps(core, sort_keys=True).encode()).hexdigest()
     return info
 

@@ -66,7 +66,8 @@ DISTRIBUTIONS = {
     "loguniform": (("low", "high"), ()),
     "choice": (("values",), ()),
 }
-SPEC_KEYS = ("description", "scenario", "controllers", "stop_time", "step", "order", "seed", "samples",
+SPEC_KEYS = ("description", "scenario", "controllers", "stop_time", "step", "controller_period", "order",
+             "seed", "samples",
              "fixed", "grid", "random")
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 
@@ -117,11 +118,13 @@ class Study:
     factors: List[Factor]
     cases: List[dict] = field(default_factory=list)
     n_points: int = 0
+    controller_period: Optional[float] = None   # s; None = the step
 
     @property
     def job(self) -> dict:
         """What a worker needs to know of the study besides its cases."""
-        return {"step": self.step, "stop_time": self.stop_time, "order": self.order}
+        return {"step": self.step, "stop_time": self.stop_time, "order": self.order,
+                "controller_period": self.controller_period}
 
     @property
     def factor_columns(self) -> List[str]:
@@ -298,6 +301,15 @@ def load_study(path: Path) -> Study:
     n = round(stop / step)
     if step > stop or abs(n * step - stop) > 1e-9 * max(1.0, stop):
         raise UsageError(f"{w}: stop_time {stop!r} s is not a whole number (>= 1) of steps of {step!r} s")
+    period = data.get("controller_period", sc.controller_period)
+    if period is not None:
+        from cosim.master import FmuInstance, decimation_factor
+        try:
+            decimation_factor(FmuInstance("controller", Path("-"), period=period), step)
+        except ValueError as exc:
+            # the master's message starts "FMU 'controller': "; the study names the key itself
+            raise UsageError(f"{w}: controller_period: {str(exc).split(': ', 1)[-1]}") from None
+        period = float(period)
     order = data.get("order", "gauss-seidel")
     if order not in ORDERS:
         raise UsageError(f"{w}: order = {order!r} is not one of {', '.join(ORDERS)}")
@@ -343,7 +355,7 @@ def load_study(path: Path) -> Study:
         raise UsageError(f"{w}: samples = {samples} needs at least one [random] factor")
     desc = data.get("description", "")
     study = Study(path, path.stem, str(desc), sc, list(ctrls), step, stop, order, seed, samples, fixed,
-                  factors)
+                  factors, controller_period=period)
     study.cases = expand(study)
     return study
 

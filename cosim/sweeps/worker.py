@@ -127,10 +127,13 @@ def worker_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
-def case_scenario(case: dict, name: str = "case", path: Path = Path("case")) -> Scenario:
-    """A case as a scenario: its resolved plant and controller parameters, nothing else."""
+def case_scenario(case: dict, name: str = "case", path: Path = Path("case"),
+                  controller_period: Optional[float] = None) -> Scenario:
+    """A case as a scenario: its resolved plant and controller parameters and the study's
+    controller period (s, None = the step), nothing else."""
     return Scenario(name=name, path=path, plant=dict(case["plant"]),
-                    per_controller={case["controller"]: dict(case["ctrl"])})
+                    per_controller={case["controller"]: dict(case["ctrl"])},
+                    controller_period=controller_period)
 
 
 def case_row(case: dict, res: RunResult, wall_s: float, worker: str) -> dict:
@@ -167,7 +170,8 @@ def run_case(job: dict, fmus: str, case: dict, should_stop: Optional[Callable[[]
     folder = _staged(fmus)
     if folder is None:
         return failed_row(case, f"the study's FMUs (set {fmus}) were not shipped to this worker", worker_id())
-    res = run_one(case_scenario(case), case["controller"], step=job["step"], stop_time=job["stop_time"],
+    res = run_one(case_scenario(case, controller_period=job.get("controller_period")), case["controller"],
+                  step=job["step"], stop_time=job["stop_time"],
                   fmu_dir=folder, out_dir=None, order=job["order"], block=CASE_BLOCK, masters=_masters(),
                   should_stop=should_stop or _never)
     return case_row(case, res, time.perf_counter() - t0, worker_id())
