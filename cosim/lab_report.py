@@ -19,7 +19,7 @@ from cosim import scenarios as scn
 
 ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "lab-conditions.md"
-CURVES = ("lab-circle", "lab-figure-eight")
+CURVES = ("lab-circle", "lab-trifolium", "lab-figure-eight")
 STEP = 1e-3
 OFF = {"tau_limit": 0.0, "sigma_pose": 0.0, "sigma_theta": 0.0, "sigma_vel": 0.0, "sigma_omega": 0.0,
        "sigma_acc": 0.0, "encoder_cpr": 0, "sensor_period": 0.0}
@@ -34,23 +34,34 @@ CONDITIONS: Tuple[Tuple[str, Optional[float], Optional[Sequence[str]]], ...] = (
     ("sensor noise only, Tc 1 ms", 0.001, NOISE),
     ("encoders only (2048 cpr), Tc 1 ms", 0.001, ("encoder_cpr",)),
     ("torque limit 20 N.m only, Tc 1 ms", 0.001, ("tau_limit",)),
+    ("sensor noise and encoders, Tc 5 ms", 0.005, NOISE + ("encoder_cpr",)),
     ("all lab conditions, Tc 5 ms", None, None),
 )
-# (label, controller, whether the scenario's [<controller>] table applies)
-VARIANTS: Tuple[Tuple[str, str, bool], ...] = (
+# (label, controller, its parameters: True = the scenario's [<controller>] table, False = the
+# defaults (the paper's law), a dict = these values instead of the table)
+FAST_ASMC = {"switching": 1, "obs_ramp": 1, "accel_source": 1, "eso_bw": 100.0, "tau_rate_max": 700.0}
+VARIANTS: Tuple[Tuple[str, str, object], ...] = (
     ("ASMC (paper)", "asmc", False),
+    ("ASMC (lab options)", "asmc", True),
+    ("ASMC (implicit + ESO, no filters)", "asmc", FAST_ASMC),
     ("DOSM", "dosm", True),
 )
 FIGURES = (("err10 (m)", "max_error_after_10s_m", "{:.4f}"),
-           ("ripple (N.m)", "torque_ripple_rms_after_4s_Nm", "{:.2f}"),
+           ("ripple (N.m)", "torque_ripple_rms_after_4s_Nm", "{:.3f}"),
            ("peak (N.m)", "peak_torque_Nm", "{:.0f}"),
+           ("peak 2-4 s (N.m)", "peak_torque_2_to_4s_Nm", "{:.1f}"),
            ("sat", "saturated_fraction", "{:.2f}"))
 
 
-def scenario_for(curve: str, condition, use_table: bool, controller: str) -> scn.Scenario:
-    """The lab scenario ``curve`` with the condition's plant parameters only."""
+def scenario_for(curve: str, condition, table, controller: str) -> scn.Scenario:
+    """The lab scenario ``curve`` with the condition's plant parameters only, and the
+    controller's parameters as ``table`` says (see VARIANTS)."""
     label, period, keep = condition
     sc = deepcopy(scn.load(curve))
+    if table is False:
+        sc.per_controller.pop(controller, None)
+    elif isinstance(table, dict):
+        sc.per_controller[controller] = dict(table)
     if keep is not None:
         for k, v in OFF.items():
             if k not in keep:
@@ -58,16 +69,18 @@ def scenario_for(curve: str, condition, use_table: bool, controller: str) -> scn
         sc.controller_period = period
         if keep and period is not None:
             sc.plant["sensor_period"] = period   # the sensors sample with the loop
-    if not use_table:
-        sc.per_controller.pop(controller, None)
+        if "tau_limit" not in keep:              # no motor limit: the controller's own goes too
+            for values in sc.per_controller.values():
+                if "tau_max" in values:
+                    values["tau_max"] = 0.0
     return sc
 
 
 def _job(args) -> Dict:
     curve, ci, vi, fmu_dir = args
     from cosim.runner import run_one
-    label, ctrl, use_table = VARIANTS[vi]
-    sc = scenario_for(curve, CONDITIONS[ci], use_table, ctrl)
+    label, ctrl, table = VARIANTS[vi]
+    sc = scenario_for(curve, CONDITIONS[ci], table, ctrl)
     res = run_one(sc, ctrl, step=STEP, stop_time=sc.stop_time, fmu_dir=Path(fmu_dir), out_dir=None)
     row = res.as_json()
     row.update(curve=curve, condition=CONDITIONS[ci][0], variant=label,
@@ -131,7 +144,58 @@ def verdicts(rows: List[Dict]) -> List[str]:
     return out or ["The paper's ASMC tracks within 5 cm and better than DOSM under every condition."]
 
 
-def render(rows: List[Dict]) -> str:
+# the targets of the robust ASMC on lab-circle: (what, conditions, {metric key: upper bound})
+TARGETS = (
+    ("perfect sensors, no limit, no acceleration input", ("ideal, Tc 1 ms", "ideal, Tc 2 ms", "ideal, Tc 5 ms",
+                                                          "ideal, Tc 10 ms"),
+     {"max_error_after_10s_m": 0.015, "torque_ripple_rms_after_4s_Nm": 0.1}),
+    ("lab noise and encoders, no limit", ("sensor noise and encoders, Tc 5 ms",),
+     {"max_error_after_10s_m": 0.025, "torque_ripple_rms_after_4s_Nm": 3.0}),
+    ("all lab conditions (20 N.m limit)", ("all lab conditions, Tc 5 ms",),
+     {"max_error_after_10s_m": 0.03, "torque_ripple_rms_after_4s_Nm": 3.0}),
+    ("slip onset, no amplitude limit", ("ideal, Tc 1 ms", "ideal, Tc 5 ms"),
+     {"peak_torque_2_to_4s_Nm": 30.0, "max_error_after_10s_m": 0.015}),
+)
+
+
+def target_lines(rows: List[Dict]) -> List[str]:
+    """The robust variants against the targets on lab-circle, every figure, met or not."""
+    by = {(r["curve"], r["condition"], r["variant"]): r for r in rows}
+    variants = [v for v, _, t in VARIANTS if v.startswith("ASMC") and t is not False]
+    lines = ["| target | condition | bound | " + " | ".join(variants) + " | ASMC (paper) | DOSM |",
+             "|" + "---|" * (5 + len(variants))]
+    for what, conds, bounds in TARGETS:
+        for cond in conds:
+            for key, bound in bounds.items():
+                cells = [what, cond, f"{key} <= {bound:g}"]
+                for v in variants + ["ASMC (paper)", "DOSM"]:
+                    r = by.get(("lab-circle", cond, v))
+                    val = None if r is None or r["status"] != "ok" else r.get(key)
+                    mark = "" if v not in variants or val is None else (" met" if val <= bound else " **missed**")
+                    cells.append("-" if val is None else f"{val:.4g}{mark}")
+                lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def study_lines(study_dir: Optional[Path]) -> List[str]:
+    """The lab-starts study (cosim/studies/lab-starts.toml): starts within 5 cm by its end."""
+    if study_dir is None or not (Path(study_dir) / "results.parquet").is_file():
+        return ["(The `lab-starts` study was not run for this document: `python cosim/sweep.py --spec "
+                "cosim/studies/lab-starts.toml --out runs/lab-starts`, then `--study runs/lab-starts`.)"]
+    from cosim.sweeps.results import read_results
+    rows = read_results(Path(study_dir))
+    out = ["| controller | starts | within 5 cm by the end (settled) | latest settling (s) | failed runs |",
+           "|---|---|---|---|---|"]
+    for ctrl in sorted({r["controller"] for r in rows}):
+        mine = [r for r in rows if r["controller"] == ctrl]
+        settled = [r["settle_time_5cm_s"] for r in mine if r["status"] == "ok" and r["settle_time_5cm_s"] is not None]
+        bad = sum(r["status"] != "ok" for r in mine)
+        out.append(f"| {ctrl} | {len(mine)} | {len(settled)} of {len(mine)} | "
+                   f"{max(settled):.2f} | {bad} |" if settled else f"| {ctrl} | {len(mine)} | 0 of {len(mine)} | - | {bad} |")
+    return out
+
+
+def render(rows: List[Dict], study_dir: Optional[Path] = None) -> str:
     lines = ["# The controllers under lab conditions", "",
              "Generated by `python cosim/lab_report.py` from FMU runs (1 ms plant step, 40 s, the paper's "
              "disturbance (27) and slips (28)); do not edit by hand. Each lab scenario "
@@ -144,6 +208,15 @@ def render(rows: List[Dict]) -> str:
              "`saturated_fraction` (share of steps with a commanded torque at the 20 N.m limit).", "",
              "## Where the paper's ASMC stops working", ""]
     lines += [f"- {v}" for v in verdicts(rows)]
+    lines += ["", "## The ASMC options beyond the paper against their targets (lab-circle)", "",
+              "\"lab options\" is the `[asmc]` table of the lab scenarios (docs/paper-notes.md, \"Beyond the "
+              "paper\"), tuned for noisy sensors; \"implicit + ESO, no filters\" keeps the paper's observer "
+              "gains and reads no acceleration input either. Both are measured under every condition below.", ""]
+    lines += target_lines(rows)
+    lines += ["", "Random starts (`cosim/studies/lab-starts.toml`: 20 seeded poses, x0 and y0 uniform in "
+              "[-7, 7] m, heading uniform, all lab conditions, 20 s; target: 20 of 20 within 5 cm by 20 s, "
+              "the ASMC with the lab options):", ""]
+    lines += study_lines(study_dir)
     by = {(r["curve"], r["condition"], r["variant"]): r for r in rows}
     for curve in CURVES:
         lines += ["", f"## {curve}", ""]
@@ -168,17 +241,23 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--doc", type=Path, default=DOC, help="document to write (default docs/lab-conditions.md)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes")
     ap.add_argument("--fmu-dir", type=Path, help="FMU folder (default: build/fmus, built when stale)")
+    ap.add_argument("--study", type=Path, help="results folder of the lab-starts study to report")
+    ap.add_argument("--from-runs", type=Path, metavar="METRICS_JSON",
+                    help="render from a metrics.json this command wrote with --out, without running")
     args = ap.parse_args(argv)
-    fmu_dir = args.fmu_dir
-    if fmu_dir is None:
-        from fmu_src.build import DEFAULT_OUT, ensure_fmus
-        ensure_fmus(DEFAULT_OUT)
-        fmu_dir = DEFAULT_OUT
-    rows = run_all(fmu_dir, max(1, args.jobs))
+    if args.from_runs is not None:
+        rows = json.loads(args.from_runs.read_text())
+    else:
+        fmu_dir = args.fmu_dir
+        if fmu_dir is None:
+            from fmu_src.build import DEFAULT_OUT, ensure_fmus
+            ensure_fmus(DEFAULT_OUT)
+            fmu_dir = DEFAULT_OUT
+        rows = run_all(fmu_dir, max(1, args.jobs))
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "metrics.json").write_text(json.dumps(rows, indent=2) + "\n")
-    args.doc.write_text(render(rows))
+    args.doc.write_text(render(rows, args.study))
     print(f"wrote {args.doc} ({len(rows)} runs)")
     return 0
 

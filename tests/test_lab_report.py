@@ -35,4 +35,5 @@ def test_verdicts_name_failure_worse_than_dosm_and_fine():
 def test_render_has_a_row_per_condition_and_controller():
     rows = [_row(v, 0.01, cond=c[0]) for c in lr.CONDITIONS for v, _, _ in lr.VARIANTS]
     text = lr.render(rows)
-    assert text.count("| ASMC (paper) |") == len(lr.CONDITIONS)
+    assert sum(f"| {c[0]} | ASMC (paper) |" in text for c in lr.CONDITIONS) == len(lr.CONDITIONS)
+    assert "ideal, Tc 1 ms | max_error_after_10s_m <= 0.015 | 0.01 met" in text
