@@ -46,7 +46,7 @@ def source_files():
     files = []
     for pkg in BUNDLED:
         files += sorted((ROOT / pkg).glob("*.py"))
-    files += [ROOT / "fmu_src" / "__init__.py", ROOT / "fmu_src" / "adapters.py"]
+    files += [ROOT / "fmu_src" / "__init__.py", ROOT / "fmu_src" / "core.py", ROOT / "fmu_src" / "adapters.py"]
     return files
 
 
