@@ -1,9 +1,11 @@
 """Build everything a user or another FMI tool needs: ``python cosim/build.py [--out build/fmus]``.
 
-The FMUs come from ``fmu_src.build`` (which knows nothing of the master); beside the FMU
-folder this writes the SSP of the closed loop (``WmrClosedLoop.ssp``, cosim/ssp.py) and the
-FMI Cross-Check files (``cross-check/``, cosim/cross_check.py), both made by running the
-FMUs just built.  Console script: ``wmr-build``.
+The FMUs come from ``fmu_src.build`` (which knows nothing of the master): FMI 2.0 into
+``--out``, FMI 3.0 into the folder beside it with "3" appended (build/fmus3; skipped with a
+message without pythonfmu3).  Beside the FMI 2.0 folder this writes the SSP of the closed
+loop (``WmrClosedLoop.ssp``, cosim/ssp.py) and the FMI Cross-Check files (``cross-check/``,
+cosim/cross_check.py), both made by running the FMI 2.0 FMUs just built.  Console script:
+``wmr-build``.
 """
 from __future__ import annotations
 
@@ -20,8 +22,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     help="FMU folder (default build/fmus); the SSP and cross-check files go beside it")
     ap.add_argument("--fmus-only", action="store_true", help="build the FMUs only")
     args = ap.parse_args(argv)
-    for name, path in fmu_build.build(args.out).items():
-        print(f"{name}: {path}")
+    for fmi, built in fmu_build.build_all(args.out).items():
+        for name, path in built.items():
+            print(f"{name} (FMI {fmi}.0): {path}")
     if not args.fmus_only:
         from cosim.cross_check import write_cross_check
         from cosim.ssp import write_ssp

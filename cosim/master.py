@@ -19,6 +19,10 @@ Orderings, and what each FMU sees at the communication point t_k:
 The recorded row at t_k holds what the last FMU in the order integrates over
 [t_k, t_k+1] (the other FMUs' outputs as it reads them) and the last FMU's own
 outputs at t_k.
+
+FMI 3.0 co-simulation FMUs run too, alone or beside FMI 2.0 ones: ``_Unit3`` presents
+fmpy's FMU3Slave with the FMI 2.0 calls the master makes (fmi3SetFloat64 as fmi2SetReal,
+and so on), so the stepping code is the same for both.
 """
 from __future__ import annotations
 
@@ -135,6 +139,65 @@ class _Unit:
         self.instantiated = False
         self.initialized = False
 
+    def instantiate(self) -> None:
+        self.slave.instantiate(callbacks=self.callbacks, loggingOn=True)
+
+
+class _Unit3(_Unit):
+    """An FMI 3.0 instance behind the FMI 2.0 calls of the master.
+
+    ``functions`` maps each fmi2 name the master calls to the fmi3 call with the master's
+    FMI 2.0 arguments; ``vars`` types read Real and Integer for Float64 and Int32 (the
+    only types our FMUs have); ``call_names`` names the FMI 3.0 call in errors.
+    """
+
+    CALL_NAMES = {"fmi2SetReal": "fmi3SetFloat64",
+                  "fmi2GetReal": "fmi3GetFloat64", "fmi2SetInteger": "fmi3SetInt32",
+                  "fmi2Instantiate": "fmi3InstantiateCoSimulation"}
+    _TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+    def __init__(self, inst: FmuInstance, md, unzip_dir: str):
+        import copy
+        from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64, fmi3LogMessageCallback
+        self.inst, self.md, self.name = inst, md, inst.name
+        self.logger = _Logger()
+        self.slave = FMU3Slave(guid=md.guid, unzipDirectory=unzip_dir,
+                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=inst.name)
+        self.vars = {}
+        for v in md.modelVariables:
+            v = copy.copy(v)
+            v.type = self._TYPES.get(v.type, v.type)
+            self.vars[v.name] = v
+        self.outputs = [n for n, v in self.vars.items() if v.causality == "output" and v.type == "Real"]
+        self.inputs = []
+        self.instantiated = False
+        self.initialized = False
+        self._log_message = fmi3LogMessageCallback(
+            lambda env, status, category, message: self.logger(env, b"", status, category, message))
+        f = self.slave._functions
+        event, terminate, early, last = fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()
+        self._start = 0.0
+
+        def setup(c, tol_defined, tol, start, stop_defined, stop):
+            self._start = start           # FMI 3.0 takes it at enterInitializationMode
+            return 0
+        self.functions = {
+            "fmi2SetupExperiment": setup,
+            "fmi2EnterInitializationMode": lambda c: f["fmi3EnterInitializationMode"](c, False, 0.0, self._start,
+                                                                                      False, 0.0),
+            "fmi2ExitInitializationMode": f["fmi3ExitInitializationMode"],
+            "fmi2SetReal": lambda c, vr, n, v: f["fmi3SetFloat64"](c, vr, n, v, n),
+            "fmi2GetReal": lambda c, vr, n, v: f["fmi3GetFloat64"](c, vr, n, v, n),
+            "fmi2SetInteger": lambda c, vr, n, v: f["fmi3SetInt32"](c, vr, n, v, n),
+            "fmi2DoStep": lambda c, t, h, no_prior: f["fmi3DoStep"](c, t, h, no_prior, event, terminate,
+                                                                    early, last),
+            "fmi2Reset": f["fmi3Reset"], "fmi2Terminate": f["fmi3Terminate"],
+            "fmi2FreeInstance": f["fmi3FreeInstance"],
+        }
+
+    def instantiate(self) -> None:
+        self.slave.instantiate(loggingOn=True, logMessage=self._log_message)
+
 
 def check_fmu_file(path: Path):
     """The modelDescription of a co-simulation FMU file, or a ValueError saying what is wrong:
@@ -158,8 +221,11 @@ def check_fmu_file(path: Path):
     if md.coSimulation is None:
         raise ValueError(f"FMU {path} is not a co-simulation FMU (no CoSimulation element)")
     mid = md.coSimulation.modelIdentifier
-    plat = {"Linux": "linux64", "Windows": "win64", "Darwin": "darwin64"}.get(platform.system(), "")
-    ext = {"linux64": ".so", "win64": ".dll", "darwin64": ".dylib"}.get(plat, "")
+    ext = {"Linux": ".so", "Windows": ".dll", "Darwin": ".dylib"}.get(platform.system(), "")
+    if md.fmiVersion.startswith("3"):
+        from fmpy import platform_tuple as plat
+    else:
+        plat = {"Linux": "linux64", "Windows": "win64", "Darwin": "darwin64"}.get(platform.system(), "")
     lib = f"binaries/{plat}/{mid}{ext}"
     if lib not in names:
         have = sorted(n for n in names if n.startswith("binaries/") and not n.endswith("/"))
@@ -195,7 +261,9 @@ class Master:
             self.connections = list(connections) if connections is not None else \
                 connect_by_name(instances, descriptions)
             for inst in instances:
-                self.units[inst.name] = _Unit(inst, descriptions[inst.name], unzip[inst.name])
+                md = descriptions[inst.name]
+                unit = _Unit3 if md.fmiVersion.startswith("3") else _Unit
+                self.units[inst.name] = unit(inst, md, unzip[inst.name])
             self._validate_connections()
         except Exception:
             self.close()
@@ -212,9 +280,13 @@ class Master:
                     raise ValueError(f"connection {c}: {who} has no Real {caus} named {var!r}")
 
     def _fail(self, unit: _Unit, call: str, status, t=None, detail: str = ""):
+        if isinstance(unit, _Unit3):
+            call = unit.CALL_NAMES.get(call, call.replace("fmi2", "fmi3"))
         raise CosimError(unit.name, call, t, status, unit.logger.messages, detail)
 
     def _raw(self, unit: _Unit, fname: str):
+        if isinstance(unit, _Unit3):
+            return unit.functions[fname]
         fns = getattr(unit.slave, "_functions", None)
         return fns[fname] if fns and fname in fns else getattr(unit.slave, fname)
 
@@ -222,7 +294,7 @@ class Master:
         """Instantiate, set parameters and initialize every FMU; wire the step arrays."""
         for u in self.units.values():
             try:
-                u.slave.instantiate(callbacks=u.callbacks, loggingOn=True)
+                u.instantiate()
             except Exception as exc:  # noqa: BLE001
                 self._fail(u, "fmi2Instantiate", "error", detail=str(exc))
             u.instantiated = True

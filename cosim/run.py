@@ -7,6 +7,7 @@ Examples:
   python cosim/run.py --stop-time 5 --out runs/quick --order jacobi
   python cosim/run.py --list                           # scenarios and parameters
   python cosim/run.py --ssp build/WmrClosedLoop.ssp    # an SSP's system, with its parameter bindings
+  python cosim/run.py --fmi 3                          # the FMI 3.0 FMUs (build/fmus3, pythonfmu3)
   rerun runs/latest/compare-paper-circle.rrd           # look at a comparison
 """
 from __future__ import annotations
@@ -63,6 +64,8 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--set", action="append", default=[], metavar="TABLE.NAME=VALUE",
                     help="override a parameter: plant.m_G=12, asmc.k3=600, controller.d=0.2 (repeatable)")
     ap.add_argument("--fmu-dir", type=Path, help="use the FMUs in this folder instead of building build/fmus")
+    ap.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                    help="FMI version of the FMUs (default 2: build/fmus; 3: build/fmus3, built with pythonfmu3)")
     ap.add_argument("--jobs", type=int, default=0, help="parallel processes (default: one per core, at most one per run)")
     ap.add_argument("--connect", metavar="URL",
                     help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
@@ -129,12 +132,18 @@ def _check_out(out: Path) -> None:
         raise UsageError(f"output folder {out} cannot be written ({probe} is not a writable folder)")
 
 
-def _check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> None:
+def _check_fmu_dir(fmu_dir: Path, controllers: Sequence[str], fmi: int = 2) -> None:
+    from cosim.master import check_fmu_file
     from cosim.system import fmu_paths
     try:
-        fmu_paths(fmu_dir, controllers)
+        paths = fmu_paths(fmu_dir, controllers)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    for path in paths.values():
+        version = check_fmu_file(path).fmiVersion
+        if not version.startswith(str(fmi)):
+            raise UsageError(f"{path} is an FMI {version} FMU, not FMI {fmi}.0: give --fmi "
+                             f"{version[0]} or another --fmu-dir")
 
 
 def _list() -> int:
@@ -180,9 +189,10 @@ def _run_ssp(args) -> int:
     from cosim.scenarios import Scenario
     from cosim.ssp import SspError, read_ssp
     try:
-        if args.scenario or args.controller or args.set or args.fmu_dir:
+        if args.scenario or args.controller or args.set or args.fmu_dir or args.fmi != 2:
             raise UsageError("--ssp runs the system the SSP file describes: it does not combine with "
-                             "--scenario, --controller, --set or --fmu-dir (change the SSP's bindings)")
+                             "--scenario, --controller, --set, --fmu-dir or --fmi (change the SSP's "
+                             "bindings)")
         try:
             sy = read_ssp(args.ssp)
         except (SspError, OSError) as exc:
@@ -260,7 +270,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             _check_times(step, stop, f"scenario {sc.name}")
         _check_out(args.out)
         if args.fmu_dir is not None:
-            _check_fmu_dir(args.fmu_dir, controllers)
+            _check_fmu_dir(args.fmu_dir, controllers, args.fmi)
         if args.jobs < 0:
             raise UsageError(f"--jobs {args.jobs} must be 0 (automatic) or a positive number")
     except UsageError as exc:
@@ -269,9 +279,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     fmu_dir = args.fmu_dir
     if fmu_dir is None:
-        from fmu_src.build import DEFAULT_OUT, ensure_fmus
-        ensure_fmus(DEFAULT_OUT)
-        fmu_dir = DEFAULT_OUT
+        from fmu_src.build import Fmi3Unavailable, default_out, ensure_fmus
+        fmu_dir = default_out(args.fmi)
+        try:
+            ensure_fmus(fmu_dir, fmi=args.fmi)
+        except Fmi3Unavailable as exc:
+            print(f"error: --fmi 3: {exc}", file=sys.stderr)
+            return 2
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     import multiprocessing

@@ -6,8 +6,10 @@ both read fmu_src/core.py.  What FMI 3.0 changes here:
 * types: Real -> Float64, Integer -> Int32; an independent variable ``time`` (s) comes
   first (value reference 0);
 * pythonfmu3's wrapper does not pass fmi3EnterInitializationMode's start time on to
-  Python, so the start time is that of the first doStep (the model is built again there,
-  before anything has been integrated);
+  Python: the status shim (fmu_src/status_shim3.c) sets it as ``time`` in initialization
+  mode, the only time ``time`` can be set.  Without the shim (a build without a C
+  compiler) the start time is that of the first doStep (the model is built again there,
+  before anything is integrated; the outputs read before it are those of t = 0);
 * every getter and setter of a type the FMUs have no variable of logs an error instead of
   raising (pythonfmu3's base class raises, which its wrapper makes fatal).
 """
@@ -43,7 +45,18 @@ class Fmi3Glue:
         self._start_known = False
 
     def _declare_extra(self) -> None:
-        self._register(REAL, INDEPENDENT, "time", "s", "simulation time", getter=lambda: self._t)
+        self._register(REAL, INDEPENDENT, "time", "s", "simulation time", getter=lambda: self._t,
+                       setter=self._set_start_time)
+
+    def _set_start_time(self, value) -> None:
+        """The start time, from the status shim's fmi3EnterInitializationMode (value reference 0)."""
+        if self._phase != core.INITIALIZATION:
+            self._error(f"time is the independent variable: it cannot be set (value {value!r} ignored)")
+        elif not math.isfinite(value):
+            self._error(f"enterInitializationMode: start time {value!r} s is not finite")
+        else:
+            self._t = float(value)
+            self._start_known = True
 
     def _declare(self, kind, causality, name, doc, getter, setter) -> int:
         var = (Int32 if kind == INTEGER else Float64)(
@@ -121,10 +134,10 @@ class Fmi3Glue:
                 used.add("s")
         pos = next(i for i, c in enumerate(list(root)) if c.tag == "CoSimulation") + 1
         root.insert(pos, core.unit_definitions(used))
-        if self.PYTHON:
-            core.declare_python(root, self.PYTHON)
         for out in root.find("ModelStructure").iter("Output"):
             out.set("dependencies", "")    # outputs change only in doStep
+        if self.PYTHON:
+            core.declare_python(root, self.PYTHON, fmi=3)
         return root
 
 

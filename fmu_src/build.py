@@ -1,12 +1,16 @@
-"""Build the FMUs: ``python fmu_src/build.py [--out build/fmus]``.
+"""Build the FMUs: ``python fmu_src/build.py [--out build/fmus] [--fmi 2|3]``.
 
 The SSP and cross-check files that run these FMUs are written by ``python cosim/build.py``
 (``wmr-build``), which calls this module: the FMU build knows nothing of the master.
 
-Writes WmrPlant.fmu, AsmcController.fmu and DosmController.fmu.  Each FMU bundles its
-own copy of plant/, controller/ and fmu_src/adapters.py under a package named after a
-hash of those sources (``_wmr_<hash>``), with the imports rewritten to it.  pythonfmu's
-wrapper finds code through Python's module cache, so two FMUs built from different
+Writes WmrPlant.fmu, AsmcController.fmu and DosmController.fmu twice: as FMI 2.0
+co-simulation FMUs (pythonfmu) into ``build/fmus/`` and as FMI 3.0 ones (pythonfmu3) into
+``build/fmus3/`` (the folder beside ``--out`` with a "3" appended; skipped with a message
+when pythonfmu3 is not installed).  Both read the variables and behaviour of
+fmu_src/core.py.  Each FMU bundles its own copy of plant/, controller/, fmu_src/core.py
+and its glue (adapters.py or adapters3.py) under a package named after a hash of those
+sources (``_wmr_<hash>``, ``_wmr3_<hash>``), with the imports rewritten to it.  The
+wrappers find code through Python's module cache, so two FMUs built from different
 sources, or a host that imported ``plant`` from a source tree, can never run each
 other's code: equal module names mean byte-identical code.
 """
@@ -23,6 +27,7 @@ import sysconfig
 import tempfile
 import zipfile
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Optional
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -31,43 +36,87 @@ DEFAULT_OUT = ROOT / "build" / "fmus"
 HASH_FILE = "source-hash.txt"
 BUNDLED = ("plant", "controller")
 PLANT_MODEL_ID = "WmrPlant"
+FMI_VERSIONS = (2, 3)
+
+
+@dataclass(frozen=True)
+class Flavour:
+    """What differs between the FMI 2.0 and FMI 3.0 builds."""
+
+    fmi: int
+    glue: str            # the module of fmu_src/ with the adapter classes
+    prefix: str          # of the bundled package's name
+    slave: str           # the base class name the wrapper looks for in the entry script
+    platform: str        # binaries/<platform>/ of the Linux binary
+    shim: str            # the status shim's C source in fmu_src/
+    wrapper: str         # the Python package that builds the FMU and provides its wrapper
+
+
+FLAVOURS = {2: Flavour(2, "adapters", "_wmr_", "Fmi2Slave", "linux64", "status_shim.c", "pythonfmu"),
+            3: Flavour(3, "adapters3", "_wmr3_", "Fmi3Slave", "x86_64-linux", "status_shim3.c", "pythonfmu3")}
+
+
+class Fmi3Unavailable(RuntimeError):
+    """The FMI 3.0 build needs pythonfmu3, which is not installed."""
+
+
+def default_out(fmi: int = 2, out: Path = DEFAULT_OUT) -> Path:
+    """The FMU folder of an FMI version: ``out`` for 2.0, the folder beside it with "3" for 3.0."""
+    out = Path(out)
+    return out if fmi == 2 else out.with_name(out.name + "3")
 
 
 def model_ids() -> tuple:
     """Every FMU the build makes: the plant, then each registered controller."""
     from controller import registry
     return (PLANT_MODEL_ID,) + tuple(c.model_id for c in registry.CONTROLLERS.values())
+
+
 _IMPORT_RE = re.compile(r"^(\s*from\s+)(plant|controller|fmu_src)(\b)", re.M)
 _BARE_IMPORT_RE = re.compile(r"^\s*import\s+(plant|controller|fmu_src)\b", re.M)
 
 
-def source_files():
-    """The files that go into every FMU, sorted."""
+def source_files(fmi: int = 2):
+    """The files that go into every FMU of an FMI version, sorted."""
     files = []
     for pkg in BUNDLED:
         files += sorted((ROOT / pkg).glob("*.py"))
-    files += [ROOT / "fmu_src" / "__init__.py", ROOT / "fmu_src" / "core.py", ROOT / "fmu_src" / "adapters.py"]
+    files += [ROOT / "fmu_src" / n for n in ("__init__.py", "core.py", f"{FLAVOURS[fmi].glue}.py")]
     return files
 
 
-def source_hash() -> str:
-    """Hash of the bundled sources and of this build script (10 hex digits)."""
-    import pythonfmu
-    h = hashlib.sha256(pythonfmu.__version__.encode())
+def _wrapper(fmi: int):
+    """The wrapper package of an FMI version (pythonfmu, pythonfmu3), or Fmi3Unavailable."""
+    import importlib
+    name = FLAVOURS[fmi].wrapper
+    if fmi == 2:
+        return importlib.import_module(name)   # a dependency of the project
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        raise Fmi3Unavailable(f"the FMI 3.0 FMUs are built with {name}, which is not installed "
+                              f"(pip install {name}, or pip install -e '.[test]')") from None
+
+
+def source_hash(fmi: int = 2) -> str:
+    """Hash of the bundled sources, the shim and this build script (10 hex digits)."""
+    fl = FLAVOURS[fmi]
+    h = hashlib.sha256(f"{fl.wrapper} {_wrapper(fmi).__version__}".encode())
     # the shim records the building Python: another interpreter makes other FMUs
     h.update(repr(sorted(python_facts().items())).encode())
-    for f in source_files() + [ROOT / "fmu_src" / "status_shim.c", Path(__file__).resolve()]:
+    shim = [ROOT / "fmu_src" / fl.shim, ROOT / "fmu_src" / "python_loader.h"]
+    for f in source_files(fmi) + shim + [Path(__file__).resolve()]:
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:10]
 
 
-def _stage(dest: Path, pkg: str) -> Path:
+def _stage(dest: Path, pkg: str, fmi: int) -> Path:
     """Copy the bundled sources into dest/pkg with imports rewritten to pkg."""
     root = dest / pkg
     (root / "fmu_src").mkdir(parents=True)
     (root / "__init__.py").write_text('"""Model code bundled into the FMU by fmu_src/build.py."""\n')
-    for f in source_files():
+    for f in source_files(fmi):
         rel = f.relative_to(ROOT)
         text = f.read_text()
         if _BARE_IMPORT_RE.search(text):
@@ -115,12 +164,14 @@ def _c_string(text: str) -> str:
     return '"' + "".join(out) + '"'
 
 
-def compile_status_shim(dest: Path, python: Optional[dict] = None) -> Optional[Path]:
-    """Compile fmu_src/status_shim.c into dest (Linux); None, with a warning, without a compiler.
+def compile_status_shim(dest: Path, python: Optional[dict] = None, fmi: int = 2) -> Optional[Path]:
+    """Compile the status shim of an FMI version (fmu_src/status_shim.c, status_shim3.c) into
+    dest (Linux); None, with a warning, without a compiler.
 
     The building Python's version, library and home (``python``: other values, as
     python_facts() gives them) go in as WMR_PYTHON_VERSION, WMR_LIBPYTHON and
-    WMR_PYTHONHOME: what the shim loads in a host without Python."""
+    WMR_PYTHONHOME: what the shim loads in a host without Python.  The FMI 3.0 shim is
+    compiled against the FMI 3.0 headers pythonfmu3 ships with its wrapper's sources."""
     if not sys.platform.startswith("linux"):
         return None
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
@@ -138,65 +189,84 @@ def compile_status_shim(dest: Path, python: Optional[dict] = None) -> Optional[P
                      f"#define WMR_PYTHON_VERSION {_c_string(py['version'])}\n"
                      f"#define WMR_LIBPYTHON {_c_string(py['library'])}\n"
                      f"#define WMR_PYTHONHOME {_c_string(py['home'])}\n")
-    out = Path(dest) / "status_shim.so"
+    include = []
+    if fmi == 3:
+        headers = Path(_wrapper(3).__file__).parent / "pythonfmu-export" / "src" / "fmi"
+        if not (headers / "fmi3Functions.h").is_file():
+            print(f"warning: no FMI 3.0 headers in {headers}: the FMI 3.0 FMUs keep pythonfmu3's "
+                  "wrapper, which cannot report fmi3Error", file=sys.stderr)
+            return None
+        include = ["-I", str(headers)]
+    out = Path(dest) / f"status_shim{'' if fmi == 2 else fmi}.so"
     subprocess.run([cc, "-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden", "-include", str(facts),
-                    "-o", str(out), str(ROOT / "fmu_src" / "status_shim.c"), "-ldl", "-lpthread"],
-                   check=True)
+                    *include, "-o", str(out), str(ROOT / "fmu_src" / FLAVOURS[fmi].shim), "-ldl",
+                    "-lpthread"], check=True)
     return out
 
 
-def _install_shim(fmu: Path, model_id: str, shim: Path) -> None:
-    """Make the shim the FMU's linux64 binary, with pythonfmu's wrapper renamed beside it."""
-    lib = f"binaries/linux64/{model_id}.so"
+def _install_shim(fmu: Path, model_id: str, shim: Path, platform: str) -> None:
+    """Make the shim the FMU's Linux binary, with the wrapper renamed beside it."""
+    lib = f"binaries/{platform}/{model_id}.so"
     tmp = fmu.with_suffix(".tmp")
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
             data = zin.read(item.filename)
             if item.filename == lib:
-                zout.writestr(f"binaries/linux64/{model_id}_pythonfmu.so", data)
+                zout.writestr(f"binaries/{platform}/{model_id}_pythonfmu.so", data)
             else:
                 zout.writestr(item, data)
         zout.write(shim, lib)
     tmp.replace(fmu)
 
 
-def build(out_dir: Path = DEFAULT_OUT, names=None) -> dict:
-    """Build the FMUs into out_dir; return {model identifier: path}."""
-    from pythonfmu.builder import FmuBuilder
+def _entry_script(name: str, pkg: str, digest: str, fl: Flavour, python_needed: dict) -> str:
+    return (f'"""FMU entry point of {name}, generated by fmu_src/build.py."""\n'
+            f"from {pkg}.fmu_src.{fl.glue} import ADAPTERS\n\n"
+            f"{fl.slave} = ADAPTERS[{name!r}]\n\n\n"
+            f"# the wrapper looks for this literal pattern to find the slave class\n"
+            f"class {name}({fl.slave}):\n"
+            f'    """{name} FMU (sources {digest})."""\n\n'
+            f"    PYTHON = {python_needed!r}\n\n"
+            f"    # a function defined here keeps this script's globals alive: pythonfmu 0.7's\n"
+            f"    # wrapper only borrows them, and a second instance crashed without it\n"
+            f"    def __init__(self, **kwargs):\n"
+            f"        super().__init__(**kwargs)\n")
 
-    out_dir = Path(out_dir)
+
+def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2) -> dict:
+    """Build the FMUs of an FMI version into out_dir; return {model identifier: path}.
+
+    FMI 3.0 without pythonfmu3 installed: Fmi3Unavailable, saying how to install it."""
+    fl = FLAVOURS[fmi]
+    _wrapper(fmi)
+    if fmi == 2:
+        from pythonfmu.builder import FmuBuilder
+        options = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+    else:
+        from pythonfmu3.builder import FmuBuilder
+        options = dict(canGetAndSetFMUState=True, canSerializeFMUState=True)
+
+    out_dir = Path(out_dir) if out_dir is not None else default_out(fmi)
     out_dir.mkdir(parents=True, exist_ok=True)
-    digest = source_hash()
-    pkg = f"_wmr_{digest}"
+    digest = source_hash(fmi)
+    pkg = f"{fl.prefix}{digest}"
     built = {}
     shim_dir = Path(tempfile.mkdtemp(prefix="wmr_shim_"))
-    shim = compile_status_shim(shim_dir)
+    shim = compile_status_shim(shim_dir, fmi=fmi)
     py = python_facts()
     python_needed = {k: py[k] for k in ("version", "full_version", "soname")}
     for name in names or model_ids():
         with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as tmp:
             tmp = Path(tmp)
-            pkg_dir = _stage(tmp, pkg)
+            pkg_dir = _stage(tmp, pkg, fmi)
             script = tmp / f"{name.lower()}_{digest}.py"
-            script.write_text(
-                f'"""FMU entry point of {name}, generated by fmu_src/build.py."""\n'
-                f"from {pkg}.fmu_src.adapters import ADAPTERS\n\n"
-                f"Fmi2Slave = ADAPTERS[{name!r}]\n\n\n"
-                f"# the wrapper looks for this literal pattern to find the slave class\n"
-                f"class {name}(Fmi2Slave):\n"
-                f'    """{name} FMU (sources {digest})."""\n\n'
-                f"    PYTHON = {python_needed!r}\n\n"
-                f"    # a function defined here keeps this script's globals alive: pythonfmu 0.7's\n"
-                f"    # wrapper only borrows them, and a second instance crashed without it\n"
-                f"    def __init__(self, **kwargs):\n"
-                f"        super().__init__(**kwargs)\n")
-            path = FmuBuilder.build_FMU(
-                script, dest=out_dir / f"{name}.fmu", project_files=[pkg_dir],
-                needsExecutionTool=False, canGetAndSetFMUstate=True, canSerializeFMUstate=True,
-                canHandleVariableCommunicationStepSize=True)
+            script.write_text(_entry_script(name, pkg, digest, fl, python_needed))
+            dest = out_dir / f"{name}.fmu" if fmi == 2 else out_dir  # pythonfmu3 takes the folder
+            path = FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg_dir], needsExecutionTool=False,
+                                        canHandleVariableCommunicationStepSize=True, **options)
             built[name] = Path(path)
             if shim is not None:
-                _install_shim(built[name], name, shim)
+                _install_shim(built[name], name, shim, fl.platform)
         for mod in [m for m in sys.modules if m == pkg or m.startswith(pkg + ".") or m.endswith(digest)]:
             del sys.modules[mod]
     shutil.rmtree(shim_dir, ignore_errors=True)
@@ -204,35 +274,61 @@ def build(out_dir: Path = DEFAULT_OUT, names=None) -> dict:
     return built
 
 
-def fmus_up_to_date(out_dir: Path = DEFAULT_OUT) -> bool:
-    out_dir = Path(out_dir)
+def fmus_up_to_date(out_dir: Optional[Path] = None, fmi: int = 2) -> bool:
+    out_dir = Path(out_dir) if out_dir is not None else default_out(fmi)
     hf = out_dir / HASH_FILE
-    if not hf.exists() or hf.read_text().strip() != source_hash():
+    if not hf.exists() or hf.read_text().strip() != source_hash(fmi):
         return False
     return all((out_dir / f"{n}.fmu").is_file() for n in model_ids())
 
 
-def ensure_fmus(out_dir: Path = DEFAULT_OUT, quiet: bool = False) -> dict:
-    """Build the FMUs in a child process when missing or built from other sources.
-
-    A child process keeps the bundled package out of this interpreter's module cache.
-    """
-    out_dir = Path(out_dir)
-    if not fmus_up_to_date(out_dir):
+def ensure_fmus(out_dir: Optional[Path] = None, quiet: bool = False, fmi: int = 2) -> dict:
+    """Build the FMUs of an FMI version in a child process when missing or built from
+    other sources.  A child process keeps the bundled package out of this interpreter's
+    module cache.  FMI 3.0 without pythonfmu3: Fmi3Unavailable."""
+    out_dir = Path(out_dir) if out_dir is not None else default_out(fmi)
+    if not fmus_up_to_date(out_dir, fmi):
         if not quiet:
-            print(f"building FMUs into {out_dir} ...", file=sys.stderr)
-        subprocess.run([sys.executable, "-m", "fmu_src.build", "--out", str(out_dir)],
+            print(f"building FMI {fmi}.0 FMUs into {out_dir} ...", file=sys.stderr)
+        flag = "--out" if fmi == 2 else "--out3"
+        subprocess.run([sys.executable, "-m", "fmu_src.build", "--fmi", str(fmi), flag, str(out_dir)],
                        check=True, stdout=subprocess.DEVNULL if quiet else None)
     return {n: out_dir / f"{n}.fmu" for n in model_ids()}
 
 
+def build_all(out: Path = DEFAULT_OUT, out3: Optional[Path] = None, versions=FMI_VERSIONS, names=None,
+              report=print) -> dict:
+    """Build every FMI version asked for: {fmi: {model identifier: path}}.  FMI 3.0 is
+    skipped with a message when pythonfmu3 is missing, unless it was the only one asked."""
+    done = {}
+    for fmi in versions:
+        try:
+            done[fmi] = build(out if fmi == 2 else (out3 or default_out(3, out)), names, fmi)
+        except Fmi3Unavailable as exc:
+            if tuple(versions) == (3,):
+                raise
+            report(f"FMI 3.0 skipped: {exc}")
+    return done
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default build/fmus)")
+    ap.add_argument("--out", type=Path, default=DEFAULT_OUT, help="FMI 2.0 output folder (default build/fmus)")
+    ap.add_argument("--out3", type=Path, default=None,
+                    help="FMI 3.0 output folder (default: beside --out, with 3 appended: build/fmus3)")
+    ap.add_argument("--fmi", type=int, choices=FMI_VERSIONS, action="append",
+                    help="build only this FMI version (default: both; 3.0 only if pythonfmu3 is installed)")
     ap.add_argument("--only", choices=sorted(model_ids()), action="append", help="build only this FMU")
     args = ap.parse_args(argv)
-    for name, path in build(args.out, args.only).items():
-        print(f"{name}: {path}")
+    try:
+        done = build_all(args.out, args.out3, tuple(args.fmi or FMI_VERSIONS), args.only,
+                         report=lambda m: print(m, file=sys.stderr))
+    except Fmi3Unavailable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for fmi, built in done.items():
+        for name, path in built.items():
+            print(f"{name} (FMI {fmi}.0): {path}")
     return 0
 
 

@@ -386,19 +386,23 @@ def unit_definitions(used) -> Element:
     return ud
 
 
-def declare_python(root: Element, py: Dict[str, str]) -> None:
-    """Say which Python the FMU needs: in the description, and as a vendor annotation
-    (before ModelVariables, as the FMI 2.0 and 3.0 schemas order it)."""
+def declare_python(root: Element, py: Dict[str, str], fmi: int = 2) -> None:
+    """Say which Python the FMU needs: in the description, and as a vendor annotation:
+    FMI 2.0 ``VendorAnnotations/Tool`` before ModelVariables, FMI 3.0
+    ``Annotations/Annotation`` last, as their schemas order them."""
     root.set("description", f"{root.get('description', '')}. Needs Python {py['version']} (built with "
                             f"{py['full_version']}): a Python host's own interpreter, or in any other "
                             f"host {py['soname']}, which the FMU loads itself (override: "
                             f"{LIBPYTHON_ENV})")
-    va = Element("VendorAnnotations")
-    SubElement(SubElement(va, "Tool", name=TOOL_NAME), "Python", {
-        "version": py["version"], "builtWith": py["full_version"], "library": py["soname"],
-        "libraryVariable": LIBPYTHON_ENV})
-    pos = next(i for i, c in enumerate(list(root)) if c.tag == "ModelVariables")
-    root.insert(pos, va)
+    python = {"version": py["version"], "builtWith": py["full_version"], "library": py["soname"],
+              "libraryVariable": LIBPYTHON_ENV}
+    if fmi == 2:
+        va = Element("VendorAnnotations")
+        SubElement(SubElement(va, "Tool", name=TOOL_NAME), "Python", python)
+        pos = next(i for i, c in enumerate(list(root)) if c.tag == "ModelVariables")
+        root.insert(pos, va)
+    else:
+        SubElement(SubElement(SubElement(root, "Annotations"), "Annotation", type=TOOL_NAME), "Python", python)
 
 
 def closed_bounds(meta) -> Tuple:

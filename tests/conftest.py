@@ -2,9 +2,10 @@
 
 The FMUs are built once per test session, in a child process (as a user's build runs:
 the bundled ``_wmr_<hash>`` package never enters this interpreter's module cache), into a
-temporary folder: ``<tmp>/fmus/{WmrPlant,AsmcController,DosmController}.fmu`` with the
-SSP (``<tmp>/WmrClosedLoop.ssp``) and the FMI cross-check files (``<tmp>/cross-check``)
-beside it.  No test writes into the checkout's ``build/``.
+temporary folder: ``<tmp>/fmus/{WmrPlant,AsmcController,DosmController}.fmu`` (FMI 2.0) and
+``<tmp>/fmus3/`` (the same as FMI 3.0, pythonfmu3), with the SSP (``<tmp>/WmrClosedLoop.ssp``)
+and the FMI cross-check files (``<tmp>/cross-check``) beside them.  No test writes into the
+checkout's ``build/``.
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ class Built:
     files: Dict[str, Path]     # model identifier -> .fmu
     ssp: Path                  # WmrClosedLoop.ssp
     cross_check: Path          # FMI cross-check tree
+    fmus3: Path                # folder of the FMI 3.0 .fmu files (empty without pythonfmu3)
 
 
 @pytest.fixture(scope="session")
@@ -37,7 +39,7 @@ def built(tmp_path_factory) -> Built:
                           cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, f"the FMU build failed:\n{proc.stdout}\n{proc.stderr}"
     files = {p.stem: p for p in sorted(fmu_dir.glob("*.fmu"))}
-    return Built(root, fmu_dir, files, root / "WmrClosedLoop.ssp", root / "cross-check")
+    return Built(root, fmu_dir, files, root / "WmrClosedLoop.ssp", root / "cross-check", root / "fmus3")
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,374 @@
+/*
+ * FMI 3.0 co-simulation status shim around pythonfmu3's wrapper library: the FMI 3.0
+ * counterpart of status_shim.c, for the same limits (pythonfmu3 0.3's wrapper, read in its
+ * sources pythonfmu-export/src/cppfmu/fmi_functions.cpp and pythonfmu/PySlaveInstance.cpp):
+ *   - every call but fmi3DoStep returns fmi3OK whatever the model logged, and doStep's
+ *     False is fmi3Discard: the shim returns fmi3Error for a call during which the model
+ *     logged an error;
+ *   - a Python exception is fmi3Fatal and releases the Python instance (later calls would
+ *     crash): after a fatal status the shim answers every call with fmi3Error;
+ *   - fmi3DoStep leaves eventHandlingNeeded and earlyReturn unset (and terminateSimulation
+ *     too, for a model that returns a bool): the shim sets them to false first;
+ *   - the wrapper links no libpython: python_loader.h makes Python available first.
+ * The FMUs are co-simulation only: fmi3InstantiateModelExchange and
+ * fmi3InstantiateScheduledExecution return NULL with a message.
+ *
+ * Built by fmu_src/build.py (Linux) against the FMI 3.0 headers that pythonfmu3 ships
+ * (pythonfmu-export/src/fmi), so every definition here is checked against the standard's
+ * prototypes.
+ */
+#define _GNU_SOURCE
+#include "fmi3Functions.h"
+#include "python_loader.h"
+
+typedef struct {
+    fmi3Instance inner;
+    fmi3InstanceEnvironment env;  /* the host's */
+    fmi3LogMessageCallback log;   /* the host's logger, may be NULL */
+    int worst;                    /* worst status logged during the current call */
+    int dead;                     /* the wrapper returned fatal: never call it again */
+} Shim;
+
+static int live = 0; /* instances not yet freed */
+
+static void shim_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
+                        fmi3String message) {
+    Shim *s = (Shim *)env;
+    if ((int)status > s->worst) s->worst = status;
+    if (s->log) s->log(s->env, status, category, message);
+}
+
+static void say(Shim *s, fmi3Status status, const char *msg) {
+    if (s->log) s->log(s->env, status, "logStatusError", msg);
+}
+
+/* The loader's reports, for the host's logger at instantiation. */
+typedef struct { fmi3InstanceEnvironment env; fmi3LogMessageCallback log; } SayTo;
+static void say_to_host(void *ctx, int status, const char *text) {
+    SayTo *to = (SayTo *)ctx;
+    if (to->log) to->log(to->env, (fmi3Status)status, status >= fmi3Error ? "logStatusError" : "logAll", text);
+}
+
+/* Map the wrapper's status: an error logged during the call becomes fmi3Error. */
+static fmi3Status finish(Shim *s, fmi3Status st) {
+    if (st == fmi3Fatal) {
+        s->dead = 1;
+        say(s, fmi3Error, "the Python model failed fatally; this instance can only be freed");
+        return fmi3Error;
+    }
+    if (s->worst >= fmi3Error && st < fmi3Error) return fmi3Error;
+    return st;
+}
+
+#define GUARD                                                      \
+    Shim *s = (Shim *)instance;                                    \
+    if (!s) return fmi3Error;                                      \
+    if (s->dead) {                                                 \
+        say(s, fmi3Error, "call refused: an earlier call failed fatally"); \
+        return fmi3Error;                                          \
+    }                                                              \
+    s->worst = fmi3OK;
+
+#define INNER(fname)                                               \
+    static fname##TYPE *f = NULL;                                  \
+    if (!f) f = (fname##TYPE *)inner_symbol(#fname);               \
+    if (!f) return fmi3Error;
+
+#define FORWARD(fname, ...) GUARD INNER(fname) return finish(s, f(s->inner, __VA_ARGS__));
+#define FORWARD0(fname) GUARD INNER(fname) return finish(s, f(s->inner));
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible,
+                                         fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+                                         fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    pthread_mutex_lock(&python_lock);
+    char err[4096] = "";
+    SayTo to = {instanceEnvironment, logMessage};
+    int ready = ensure_python(say_to_host, &to, loggingOn) == 0;
+    if (ready && load_wrapper(err, sizeof(err)) != 0) {
+        say_to_host(&to, fmi3Error, err);
+        ready = 0;
+    }
+    pthread_mutex_unlock(&python_lock);
+    fmi3InstantiateCoSimulationTYPE *f =
+        ready ? (fmi3InstantiateCoSimulationTYPE *)inner_symbol("fmi3InstantiateCoSimulation") : NULL;
+    if (!f) return NULL;
+    Shim *s = (Shim *)calloc(1, sizeof(Shim));
+    if (!s) return NULL;
+    s->env = instanceEnvironment;
+    s->log = logMessage;
+    s->inner = f(instanceName, instantiationToken, resourcePath, visible, loggingOn, eventModeUsed,
+                 earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables, s,
+                 shim_logger, intermediateUpdate);
+    if (!s->inner) {
+        free(s);
+        return NULL;
+    }
+    live++;
+    return s;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible,
+                                          fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
+    SayTo to = {instanceEnvironment, logMessage};
+    say_to_host(&to, fmi3Error, "this FMU is for co-simulation only: fmi3InstantiateCoSimulation");
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible,
+                                               fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage,
+                                               fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
+    (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
+    SayTo to = {instanceEnvironment, logMessage};
+    say_to_host(&to, fmi3Error, "this FMU is for co-simulation only: fmi3InstantiateCoSimulation");
+    return NULL;
+}
+
+void fmi3FreeInstance(fmi3Instance instance) {
+    Shim *s = (Shim *)instance;
+    if (!s) return;
+    if (!s->dead) {
+        fmi3FreeInstanceTYPE *f = (fmi3FreeInstanceTYPE *)inner_symbol("fmi3FreeInstance");
+        if (f) f(s->inner);
+    }
+    free(s);
+    if (--live == 0) {
+        /* as in status_shim.c: release the wrapper's shared Python state now rather than
+           from its library destructor at process exit; never the interpreter itself */
+        typedef void (*fin_t)(void);
+        fin_t fin = (fin_t)inner_symbol("finalizePythonInterpreter");
+        if (fin) fin();
+    }
+}
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[]) {
+    FORWARD(fmi3SetDebugLogging, loggingOn, nCategories, categories)
+}
+
+/* The wrapper drops the start time: hand it to the model as its independent variable
+   time, value reference 0 (fmu_src/adapters3.py declares it first and accepts it only
+   in initialization mode). */
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
+                                       fmi3Float64 tolerance, fmi3Float64 startTime,
+                                       fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    GUARD INNER(fmi3EnterInitializationMode)
+    static fmi3SetFloat64TYPE *set = NULL;
+    if (!set) set = (fmi3SetFloat64TYPE *)inner_symbol("fmi3SetFloat64");
+    fmi3Status st = finish(s, f(s->inner, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime));
+    if (st >= fmi3Error || s->dead || !set) return st;
+    const fmi3ValueReference time_vr = 0;
+    fmi3Status st2 = finish(s, set(s->inner, &time_vr, 1, &startTime, 1));
+    return st2 > st ? st2 : st;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) { FORWARD0(fmi3ExitInitializationMode) }
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) { FORWARD0(fmi3EnterEventMode) }
+fmi3Status fmi3Terminate(fmi3Instance instance) { FORWARD0(fmi3Terminate) }
+fmi3Status fmi3Reset(fmi3Instance instance) { FORWARD0(fmi3Reset) }
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) { FORWARD0(fmi3EnterConfigurationMode) }
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) { FORWARD0(fmi3ExitConfigurationMode) }
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { FORWARD0(fmi3EvaluateDiscreteStates) }
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { FORWARD0(fmi3EnterContinuousTimeMode) }
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) { FORWARD0(fmi3EnterStepMode) }
+
+#define GETSET(T)                                                                                  \
+    fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],       \
+                          size_t nValueReferences, fmi3##T values[], size_t nValues) {             \
+        FORWARD(fmi3Get##T, valueReferences, nValueReferences, values, nValues)                    \
+    }                                                                                              \
+    fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],       \
+                          size_t nValueReferences, const fmi3##T values[], size_t nValues) {       \
+        FORWARD(fmi3Set##T, valueReferences, nValueReferences, values, nValues)                    \
+    }
+GETSET(Float32)
+GETSET(Float64)
+GETSET(Int8)
+GETSET(UInt8)
+GETSET(Int16)
+GETSET(UInt16)
+GETSET(Int32)
+GETSET(UInt32)
+GETSET(Int64)
+GETSET(UInt64)
+GETSET(Boolean)
+GETSET(String)
+
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                         size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues) {
+    FORWARD(fmi3GetBinary, valueReferences, nValueReferences, valueSizes, values, nValues)
+}
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                         size_t nValueReferences, const size_t valueSizes[], const fmi3Binary values[],
+                         size_t nValues) {
+    FORWARD(fmi3SetBinary, valueReferences, nValueReferences, valueSizes, values, nValues)
+}
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, fmi3Clock values[]) {
+    FORWARD(fmi3GetClock, valueReferences, nValueReferences, values)
+}
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, const fmi3Clock values[]) {
+    FORWARD(fmi3SetClock, valueReferences, nValueReferences, values)
+}
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,
+                                               size_t *nDependencies) {
+    FORWARD(fmi3GetNumberOfVariableDependencies, valueReference, nDependencies)
+}
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[],
+                                       fmi3DependencyKind dependencyKinds[], size_t nDependencies) {
+    FORWARD(fmi3GetVariableDependencies, dependent, elementIndicesOfDependent, independents,
+            elementIndicesOfIndependents, dependencyKinds, nDependencies)
+}
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    FORWARD(fmi3GetFMUState, FMUState)
+}
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
+    FORWARD(fmi3SetFMUState, FMUState)
+}
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
+    FORWARD(fmi3FreeFMUState, FMUState)
+}
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
+    FORWARD(fmi3SerializedFMUStateSize, FMUState, size)
+}
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[],
+                                 size_t size) {
+    FORWARD(fmi3SerializeFMUState, FMUState, serializedState, size)
+}
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
+                                   fmi3FMUState *FMUState) {
+    FORWARD(fmi3DeserializeFMUState, serializedState, size, FMUState)
+}
+
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
+                                        size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
+                                        const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
+                                        size_t nSensitivity) {
+    FORWARD(fmi3GetDirectionalDerivative, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity,
+            nSensitivity)
+}
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
+                                    size_t nUnknowns, const fmi3ValueReference knowns[], size_t nKnowns,
+                                    const fmi3Float64 seed[], size_t nSeed, fmi3Float64 sensitivity[],
+                                    size_t nSensitivity) {
+    FORWARD(fmi3GetAdjointDerivative, unknowns, nUnknowns, knowns, nKnowns, seed, nSeed, sensitivity,
+            nSensitivity)
+}
+
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                  size_t nValueReferences, fmi3Float64 intervals[],
+                                  fmi3IntervalQualifier qualifiers[]) {
+    FORWARD(fmi3GetIntervalDecimal, valueReferences, nValueReferences, intervals, qualifiers)
+}
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                   size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+                                   fmi3IntervalQualifier qualifiers[]) {
+    FORWARD(fmi3GetIntervalFraction, valueReferences, nValueReferences, counters, resolutions, qualifiers)
+}
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, fmi3Float64 shifts[]) {
+    FORWARD(fmi3GetShiftDecimal, valueReferences, nValueReferences, shifts)
+}
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, fmi3UInt64 counters[], fmi3UInt64 resolutions[]) {
+    FORWARD(fmi3GetShiftFraction, valueReferences, nValueReferences, counters, resolutions)
+}
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                  size_t nValueReferences, const fmi3Float64 intervals[]) {
+    FORWARD(fmi3SetIntervalDecimal, valueReferences, nValueReferences, intervals)
+}
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                   size_t nValueReferences, const fmi3UInt64 counters[],
+                                   const fmi3UInt64 resolutions[]) {
+    FORWARD(fmi3SetIntervalFraction, valueReferences, nValueReferences, counters, resolutions)
+}
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                               size_t nValueReferences, const fmi3Float64 shifts[]) {
+    FORWARD(fmi3SetShiftDecimal, valueReferences, nValueReferences, shifts)
+}
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                size_t nValueReferences, const fmi3UInt64 counters[],
+                                const fmi3UInt64 resolutions[]) {
+    FORWARD(fmi3SetShiftFraction, valueReferences, nValueReferences, counters, resolutions)
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation,
+                                    fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged,
+                                    fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime) {
+    FORWARD(fmi3UpdateDiscreteStates, discreteStatesNeedUpdate, terminateSimulation,
+            nominalsOfContinuousStatesChanged, valuesOfContinuousStatesChanged, nextEventTimeDefined,
+            nextEventTime)
+}
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
+    FORWARD(fmi3CompletedIntegratorStep, noSetFMUStatePriorToCurrentPoint, enterEventMode, terminateSimulation)
+}
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { FORWARD(fmi3SetTime, time) }
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
+    FORWARD(fmi3SetContinuousStates, continuousStates, nContinuousStates)
+}
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
+                                             size_t nContinuousStates) {
+    FORWARD(fmi3GetContinuousStateDerivatives, derivatives, nContinuousStates)
+}
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
+    FORWARD(fmi3GetEventIndicators, eventIndicators, nEventIndicators)
+}
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
+    FORWARD(fmi3GetContinuousStates, continuousStates, nContinuousStates)
+}
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
+                                             size_t nContinuousStates) {
+    FORWARD(fmi3GetNominalsOfContinuousStates, nominals, nContinuousStates)
+}
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators) {
+    FORWARD(fmi3GetNumberOfEventIndicators, nEventIndicators)
+}
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates) {
+    FORWARD(fmi3GetNumberOfContinuousStates, nContinuousStates)
+}
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                                    size_t nValueReferences, const fmi3Int32 orders[], fmi3Float64 values[],
+                                    size_t nValues) {
+    FORWARD(fmi3GetOutputDerivatives, valueReferences, nValueReferences, orders, values, nValues)
+}
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
+                      fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation,
+                      fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
+    /* outputs the wrapper may leave unset: no events, no early return, go on */
+    if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (earlyReturn) *earlyReturn = fmi3False;
+    FORWARD(fmi3DoStep, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint,
+            eventHandlingNeeded, terminateSimulation, earlyReturn, lastSuccessfulTime)
+}
+
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime) {
+    FORWARD(fmi3ActivateModelPartition, clockReference, activationTime)
+}
