@@ -76,12 +76,13 @@ def bare_env(**extra) -> dict:
 
 
 class AsmcJob:
-    """AsmcController in the C host: 20 steps of the plant outputs our master recorded."""
+    """AsmcController in the C host: 20 steps of the plant outputs our master recorded
+    (with the FMI 2.0 FMUs); ``fmi``: the version of the FMU the C host runs."""
 
     N = 20
     PARAMS = {"trajectory": 1, "k3": 600.0}   # an Integer and a (non-default) Real parameter
 
-    def __init__(self, built, folder: Path):
+    def __init__(self, built, folder: Path, fmi: int = 2):
         instances, connections = system.closed_loop("asmc", built.fmus, None, dict(self.PARAMS))
         with Master(instances, H, connections=connections, order="gauss-seidel") as m:
             m.initialize()
@@ -92,7 +93,7 @@ class AsmcJob:
         # Gauss-Seidel [controller, plant]: row k holds the plant outputs at t_k that the
         # controller sampled, and the torque tau_k it computed from them (held over the step)
         self.torques = rows[:self.N][:, [names.index("controller.tau_R"), names.index("controller.tau_L")]]
-        fmu = built.fmus / "AsmcController.fmu"
+        fmu = (built.fmus if fmi == 2 else built.fmus3) / "AsmcController.fmu"
         md = read_model_description(str(fmu))
         var = {v.name: v for v in md.modelVariables}
         inputs = [v.name for v in md.modelVariables if v.causality == "input"]
@@ -107,11 +108,12 @@ class AsmcJob:
         self.unzipped = Path(extract(str(fmu), unzipdir=str(folder / "AsmcController")))
         self.model_identifier = md.coSimulation.modelIdentifier
         self.guid = md.guid
-        self.binary = self.unzipped / "binaries" / "linux64" / f"{self.model_identifier}.so"
-        job = [f"lib {self.binary}", f"guid {md.guid}",
-               f"resources {(self.unzipped / 'resources').as_uri()}", "name asmc_in_c", f"step {H!r}",
-               f"csv {csv}"]
-        job += [f"{'int' if var[p].type == 'Integer' else 'real'} {var[p].valueReference} {v!r}"
+        platform = "linux64" if fmi == 2 else "x86_64-linux"
+        self.binary = self.unzipped / "binaries" / platform / f"{self.model_identifier}.so"
+        resources = (self.unzipped / "resources").as_uri() if fmi == 2 else f"{self.unzipped / 'resources'}/"
+        job = [f"fmi {fmi}", f"lib {self.binary}", f"guid {md.guid}", f"resources {resources}",
+               "name asmc_in_c", f"step {H!r}", f"csv {csv}"]
+        job += [f"{'int' if var[p].type in ('Integer', 'Int32') else 'real'} {var[p].valueReference} {v!r}"
                 for p, v in self.PARAMS.items()]
         job += [f"input {var[i].valueReference} {i}" for i in inputs]
         job += [f"output {var[o].valueReference} {o}" for o in ("tau_R", "tau_L")]
@@ -155,6 +157,21 @@ def test_c_host_without_preload_gives_the_masters_torques_bit_for_bit(asmc_job, 
     # the shim did it, and says what it loaded (host.c instantiates with loggingOn)
     assert f"loaded Python {sys.version.split()[0]}" in proc.stderr, proc.stderr
     assert f"from {lib}" in proc.stderr and f"home {sys.base_prefix}" in proc.stderr, proc.stderr
+
+
+def test_c_host_runs_the_fmi3_fmu_without_preload_bit_for_bit(built, c_host, tmp_path):
+    """The FMI 3.0 controller (status_shim3.c, the same loader) in the same C host: the torques
+    of our FMI 2.0 master's run, bit for bit."""
+    recorded_libpython()
+    assert (built.fmus3 / "AsmcController.fmu").is_file(), "no FMI 3.0 FMUs: install pythonfmu3"
+    job = AsmcJob(built, tmp_path, fmi=3)
+    proc = job.run(c_host, bare_env())
+    assert "FMI version 3.0" in proc.stderr and f"loaded Python {PY_VERSION}." in proc.stderr, proc.stderr
+    assert np.array_equal(job.torques_of(proc), job.torques), proc.stderr
+    # and its errors: a wrong override fails instantiation with the path in the log
+    wrong = tmp_path / "nowhere.so"
+    proc = job.run(c_host, bare_env(**{LIBPYTHON_ENV: str(wrong)}))
+    assert proc.returncode == NULL_INSTANCE and f"{LIBPYTHON_ENV}={wrong}" in proc.stderr, proc.stderr
 
 
 def test_c_host_with_the_old_preload_still_works(asmc_job, c_host):
