@@ -78,9 +78,10 @@ static void *inner_symbol(const char *name) {
 }
 
 /* --- Python in the process -----------------------------------------------------------
- * pythonfmu's wrapper calls Py_Initialize when no interpreter runs; it needs the
- * Python C API in the global symbol scope and, for Py_Initialize not to abort the
- * host, a home whose lib/pythonX.Y holds the standard library.                   */
+ * pythonfmu's wrapper needs the Python C API in the global symbol scope and a running
+ * interpreter (it would start one itself, and finalize it again when its own last
+ * instance goes); starting one without aborting the host needs a home whose
+ * lib/pythonX.Y holds the standard library.                                        */
 
 typedef int (*py_is_initialized_t)(void);
 typedef const char *(*py_get_version_t)(void);

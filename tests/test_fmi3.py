@@ -167,6 +167,21 @@ def test_fmpy_validates_the_fmi3_fmus(fmus3, model):
     assert {f"binaries/x86_64-linux/{model}.so", f"binaries/x86_64-linux/{model}_pythonfmu.so"} <= names
 
 
+def test_fmpy_simulate_fmu_runs_the_fmi3_plant_like_the_fmi2_plant(built, fmus3):
+    """What an FMI tool does with one FMU: fmpy's own simulation loop, torques from a table."""
+    import fmpy
+    t = np.arange(0.0, 0.5 + H / 2, H)
+    table = np.array(list(zip(t, 3.0 * np.sin(4 * t), 2.0 * np.cos(3 * t))),
+                     dtype=[("time", float), ("tau_R", float), ("tau_L", float)])
+    res = {fmi: fmpy.simulate_fmu(str(path), stop_time=0.5, step_size=H, input=table, output=list(POSE),
+                                  start_values={"x0": 1.0})
+           for fmi, path in ((2, built.files["WmrPlant"]), (3, fmus3["WmrPlant"]))}
+    assert np.array_equal(res[3]["time"], res[2]["time"]) and len(res[2]) == 501
+    for v in POSE:
+        assert np.abs(res[3][v] - res[2][v]).max() <= 1e-12, v
+    assert res[2]["x"][0] == 1.0 and np.ptp(res[2]["theta"]) > 1e-3   # the start value and inputs acted
+
+
 def _xml_variables(path: Path):
     """{name: (tag, attributes)} of the modelDescription's variables, and the root."""
     import xml.etree.ElementTree as ET
@@ -401,3 +416,16 @@ def test_the_build_without_pythonfmu3_skips_fmi3_with_a_message(tmp_path):
     proc = subprocess.run([sys.executable, "-c", BLOCKED, "--fmi", "3", "--out", str(tmp_path / "fmus")],
                           capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 2 and "error:" in proc.stderr and "pythonfmu3" in proc.stderr
+
+
+RUN_PY_BLOCKED = ("import runpy, sys; sys.modules['pythonfmu3'] = None; "
+                  "sys.argv = ['cosim/run.py'] + sys.argv[1:]; runpy.run_path('cosim/run.py', run_name='__main__')")
+
+
+def test_run_py_fmi3_without_pythonfmu3_says_how_to_get_it(tmp_path):
+    proc = subprocess.run([sys.executable, "-c", RUN_PY_BLOCKED, "--fmi", "3", "--stop-time", "0.01",
+                           "--out", str(tmp_path / "out"), "--no-progress"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert "--fmi 3" in proc.stderr and "pip install pythonfmu3" in proc.stderr, proc.stderr
+    assert not (tmp_path / "out").exists()
