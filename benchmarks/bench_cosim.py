@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 from cosim.inprocess import run_closed_loop  # noqa: E402
 from cosim.runner import run_one  # noqa: E402
 from cosim.scenarios import load  # noqa: E402
-from fmu_src.build import DEFAULT_OUT, ensure_fmus  # noqa: E402
+from fmu_src.build import DEFAULT_OUT, HASH_FILE, ensure_fmus  # noqa: E402
 
 CASE1 = dict(x0=5.0, y0=-3.2, theta0=math.pi / 2)
 
@@ -102,6 +102,10 @@ def main(argv=None) -> int:
     ap.add_argument("--no-libcosim", action="store_true")
     args = ap.parse_args(argv)
     ensure_fmus(DEFAULT_OUT, quiet=True)
+    ssp = DEFAULT_OUT.parent / "WmrClosedLoop.ssp"
+    if not args.no_libcosim and (not ssp.is_file() or ssp.stat().st_mtime < (DEFAULT_OUT / HASH_FILE).stat().st_mtime):
+        from cosim.ssp import write_ssp   # ensure_fmus writes the FMUs only
+        write_ssp(DEFAULT_OUT)
     variants = {"a in-process": variant_a, "b master": variant_b, "b' jacobi": variant_bj,
                 "c master+rrd": variant_c}
     if not args.no_libcosim:
