@@ -391,6 +391,7 @@ def test_master_names_the_fmi3_call_that_failed(built, fmus3):
     assert "k3 = -1.0" in str(err.value)
 
 
+@pytest.mark.slow
 def test_run_py_fmi3_gives_the_fmi2_metrics(run_py, built, fmus3, tmp_path):
     common = ["--scenario", "paper-circle", "--controller", "asmc", "--stop-time", "1"]
     p2 = run_py(*common, "--out", tmp_path / "fmi2")
