@@ -215,7 +215,7 @@ static int ensure_python(loader_say say, void *ctx, int verbose) {
             }
         } else {
             const char *cands[64];
-            char store[40][PATH_MAX + 512];
+            static char store[40][PATH_MAX + 512]; /* static: 180 kB, and the caller holds python_lock */
             int n = 0, ns = 0;
             if (WMR_LIBPYTHON[0]) cands[n++] = WMR_LIBPYTHON;
             cands[n++] = soname;
