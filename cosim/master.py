@@ -148,7 +148,7 @@ class _Unit3(_Unit):
 
     ``functions`` maps each fmi2 name the master calls to the fmi3 call with the master's
     FMI 2.0 arguments; ``vars`` types read Real and Integer for Float64 and Int32 (the
-    only types our FMUs have); ``call_names`` names the FMI 3.0 call in errors.
+    only types our FMUs have); CALL_NAMES names the FMI 3.0 call in errors.
     """
 
     CALL_NAMES = {"fmi2SetReal": "fmi3SetFloat64",
