@@ -22,7 +22,7 @@ from pathlib import Path
 from cosim.inprocess import run_closed_loop
 from cosim.runner import run_one
 from cosim.scenarios import load
-from fmu_src.build import DEFAULT_OUT, ensure_fmus
+from fmu_src.build import DEFAULT_OUT, HASH_FILE, ensure_fmus
 
 CASE1 = dict(x0=5.0, y0=-3.2, theta0=math.pi / 2)
 
@@ -98,6 +98,10 @@ def main(argv=None) -> int:
     ap.add_argument("--no-libcosim", action="store_true")
     args = ap.parse_args(argv)
     ensure_fmus(DEFAULT_OUT, quiet=True)
+    ssp = DEFAULT_OUT.parent / "WmrClosedLoop.ssp"
+    if not args.no_libcosim and (not ssp.is_file() or ssp.stat().st_mtime < (DEFAULT_OUT / HASH_FILE).stat().st_mtime):
+        from cosim.ssp import write_ssp   # ensure_fmus writes the FMUs only
+        write_ssp(DEFAULT_OUT)
     variants = {"a in-process": variant_a, "b master": variant_b, "b' jacobi": variant_bj,
                 "c master+rrd": variant_c}
     if not args.no_libcosim:
