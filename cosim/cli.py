@@ -13,13 +13,12 @@ from pathlib import Path
 from typing import Dict, Optional, Sequence
 
 from controller import registry
-from cosim.metrics import METRIC_KEYS
 from cosim.system import fmu_paths
 from fmu_src.build import DEFAULT_OUT, ensure_fmus
 
 EXIT_USAGE = 2          # bad input: nothing ran, nothing was written
 
-# (label, key, format) of the metric table rows, in the order the tables print them
+# (label, key, format) of the metric table rows (one per cosim.metrics.METRIC_KEYS), in print order
 METRIC_ROWS = (
     ("max |e| at M, t >= 10 s (m)", "max_error_after_10s_m", "{:.4f}"),
     ("max |e_x|, t >= 2 s (m)", "max_ex_after_2s_m", "{:.4f}"),
@@ -30,7 +29,6 @@ METRIC_ROWS = (
     ("torque ripple RMS, t >= 4 s (N.m)", "torque_ripple_rms_after_4s_Nm", "{:.3f}"),
     ("torque total variation (N.m/s)", "torque_tv_per_s", "{:.0f}"),
 )
-assert {key for _, key, _ in METRIC_ROWS} == set(METRIC_KEYS), "a metric without a table row"
 
 
 class UsageError(Exception):

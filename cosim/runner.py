@@ -109,7 +109,6 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
     res = RunResult(scenario.name, controller, step, stop_time)
     plant_params = dict(scenario.plant)
     ctrl_params = scenario.controller_params(controller)
-    trajectory = int(ctrl_params.get("trajectory", ControllerParams().trajectory))
     should_stop = should_stop or stop_requested
     key = (controller, str(fmu_dir), step, order)
     cols: Dict[str, List[np.ndarray]] = {}
@@ -135,6 +134,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
         if out_dir is not None:
             from cosim.recording import RunRecorder, robot_geometry
             run_name = run_name or f"{scenario.name}-{controller}"
+            trajectory = int(ctrl_params.get("trajectory", ControllerParams().trajectory))
             path = Path(out_dir) / f"{run_name}.rrd"
             recorder = RunRecorder(path, recording_id=run_name,
                                    signal_names=names, robot=robot_geometry(scenario.plant),
@@ -190,13 +190,13 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
         arrays = {n: np.concatenate(v) for n, v in cols.items() if v}
         if res.simulated_s == 0.0:
             res.simulated_s = float(arrays["time"][-1])
-        watched = np.column_stack([arrays[n] for n in METRIC_SIGNALS])
-        finite = np.all(np.isfinite(watched), axis=1)
-        if res.status == "ok" and not finite.all():
+        watched = [arrays[n] for n in METRIC_SIGNALS]
+        if res.status == "ok" and not all(np.isfinite(x).all() for x in watched):
+            finite = np.all(np.isfinite(np.column_stack(watched)), axis=1)
             res.status = "diverged"
             res.error = (f"non-finite {'/'.join(METRIC_SIGNALS)} from t = "
                          f"{arrays['time'][np.argmin(finite)]:.6g} s on")
-        res.metrics = run_metrics(arrays["time"], *(arrays[n] for n in METRIC_SIGNALS), step)
+        res.metrics = run_metrics(arrays["time"], *watched, step)
         if keep_arrays:
             res.arrays = arrays
     else:

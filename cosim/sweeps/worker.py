@@ -33,6 +33,7 @@ _local = threading.local()          # per thread: its kept Masters (FMU instance
 _all_masters: List[dict] = []       # every thread's, to close at exit
 _files_lock = threading.Lock()
 _fmu_root: Dict[str, Path] = {}     # "dir": this process's folder of staged FMU sets
+_staged: Dict[str, Path] = {}       # FMU set name: its folder, once staged
 CASE_BLOCK = 2000                   # steps per block handed from the master to the run
 
 
@@ -61,12 +62,8 @@ def stage_fmus(name: str, files: Dict[str, bytes]) -> Path:
                 tmp = p.with_suffix(".part")
                 tmp.write_bytes(data)
                 tmp.replace(p)
+        _staged[name] = folder
         return folder
-
-
-def _staged(name: str) -> Optional[Path]:
-    root = _fmu_root.get("dir")
-    return root / name if root is not None and (root / name).is_dir() else None
 
 
 def _masters() -> dict:
@@ -91,6 +88,7 @@ def close_all() -> None:
         for d in _fmu_root.values():
             shutil.rmtree(d, ignore_errors=True)
         _fmu_root.clear()
+        _staged.clear()
 
 
 atexit.register(close_all)
@@ -164,7 +162,7 @@ def run_case(job: dict, fmus: str, case: dict, should_stop: Optional[Callable[[]
     worker, decides when a study stops).
     """
     t0 = time.perf_counter()
-    folder = _staged(fmus)
+    folder = _staged.get(fmus)
     if folder is None:
         return failed_row(case, f"the study's FMUs (set {fmus}) were not shipped to this worker", worker_id())
     res = run_one(case_scenario(case), case["controller"], step=job["step"], stop_time=job["stop_time"],
