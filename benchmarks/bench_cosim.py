@@ -22,6 +22,7 @@ from pathlib import Path
 from cosim.inprocess import run_closed_loop
 from cosim.runner import run_one
 from cosim.scenarios import load
+from cosim.ssp import write_ssp
 from fmu_src.build import DEFAULT_OUT, ensure_fmus
 
 CASE1 = dict(x0=5.0, y0=-3.2, theta0=math.pi / 2)
@@ -104,6 +105,8 @@ def main(argv=None) -> int:
         try:
             import libcosimpy  # noqa: F401
             variants["d libcosim"] = variant_d
+            # (d)'s system from the FMUs just checked: fmu_src.build writes no SSP (cosim/build.py does)
+            write_ssp(DEFAULT_OUT)
         except ImportError:
             print("libcosimpy is not installed (pip install -e '.[test]'): skipping (d)")
     with tempfile.TemporaryDirectory() as tmp:
