@@ -22,7 +22,8 @@ from pathlib import Path
 from cosim.inprocess import run_closed_loop
 from cosim.runner import run_one
 from cosim.scenarios import load
-from fmu_src.build import DEFAULT_OUT, HASH_FILE, ensure_fmus
+from cosim.ssp import write_ssp
+from fmu_src.build import DEFAULT_OUT, ensure_fmus
 
 CASE1 = dict(x0=5.0, y0=-3.2, theta0=math.pi / 2)
 
@@ -98,16 +99,14 @@ def main(argv=None) -> int:
     ap.add_argument("--no-libcosim", action="store_true")
     args = ap.parse_args(argv)
     ensure_fmus(DEFAULT_OUT, quiet=True)
-    ssp = DEFAULT_OUT.parent / "WmrClosedLoop.ssp"
-    if not args.no_libcosim and (not ssp.is_file() or ssp.stat().st_mtime < (DEFAULT_OUT / HASH_FILE).stat().st_mtime):
-        from cosim.ssp import write_ssp   # ensure_fmus writes the FMUs only
-        write_ssp(DEFAULT_OUT)
     variants = {"a in-process": variant_a, "b master": variant_b, "b' jacobi": variant_bj,
                 "c master+rrd": variant_c}
     if not args.no_libcosim:
         try:
             import libcosimpy  # noqa: F401
             variants["d libcosim"] = variant_d
+            # (d)'s system from the FMUs just checked: fmu_src.build writes no SSP (cosim/build.py does)
+            write_ssp(DEFAULT_OUT)
         except ImportError:
             print("libcosimpy is not installed (pip install -e '.[test]'): skipping (d)")
     with tempfile.TemporaryDirectory() as tmp:
