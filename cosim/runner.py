@@ -123,6 +123,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
     res = RunResult(scenario.name, controller, step, stop_time)
     plant_params = dict(scenario.plant)
     ctrl_params = scenario.controller_params(controller)
+    trajectory = int(ctrl_params.get("trajectory", ControllerParams().trajectory))
     should_stop = should_stop or stop_requested
     # the controller's period is the Master's, not an FMU parameter: part of the key
     key = (controller, str(fmu_dir), step, order, scenario.controller_period)
@@ -150,7 +151,6 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
         if out_dir is not None:
             from cosim.recording import RunRecorder, robot_geometry
             run_name = run_name or f"{scenario.name}-{controller}"
-            trajectory = int(ctrl_params.get("trajectory", ControllerParams().trajectory))
             path = Path(out_dir) / f"{run_name}.rrd"
             recorder = RunRecorder(path, recording_id=run_name,
                                    signal_names=names, robot=robot_geometry(scenario.plant),
