@@ -159,6 +159,9 @@ def test_registry_get_names_the_close_controllers():
         registry.get("asmx")
     assert str(err.value) == "unknown controller 'asmx' (did you mean asmc?); use one of asmc, dosm"
     with pytest.raises(ValueError) as err:
+        registry.get("osmc")  # as close to both (ratio 0.75 each): both named
+    assert str(err.value) == "unknown controller 'osmc' (did you mean dosm, asmc?); use one of asmc, dosm"
+    with pytest.raises(ValueError) as err:
         registry.get(7)
     assert str(err.value) == "unknown controller 7; use one of asmc, dosm"
 

@@ -169,6 +169,30 @@ def test_lateral_slip_acceleration_acts_through_G_with_opposite_signs():
     assert f == pytest.approx((-G_LAT * 6.0, G_LAT * 6.0), rel=1e-9)  # u from t: rounding only
 
 
+def test_world_accelerations_during_the_smooth_onset():
+    """Eq (2) differentiated: x_ddot = v_dot cos - v omega sin - eta_ddot sin - eta_dot omega cos,
+    y_ddot = v_dot sin + v omega cos + eta_ddot cos - eta_dot omega sin, with eta_ddot = 6 m/s2
+    mid-ramp (the only time eta_ddot is not zero), wheels turning, heading 0.7 rad."""
+    p = PlantParams(dist_on=0, slip_on=1, slip_t_on=2.0, slip_amp_R=0.0, slip_amp_L=0.0,
+                    eta_dot_slip=0.2, slip_onset=ONSET_SMOOTH, slip_ramp_time=0.05)
+    wR, wL, th, t = 6.0, 2.0, 0.7, 2.025
+    tau = (0.4, -0.3)
+    pl = Plant(p)
+    pl.set_state({"t": t, "state": [0.0, 0.0, th, 0.0, 0.0, wR, wL], "tau": list(tau),
+                  "impulse_done": True})
+    y = pl.outputs()
+    a = accel(p, t, state_with(wR, wL, th), tau)
+    eta, etad = 0.1, 6.0   # half of 0.2 and 6 u (1 - u) / T * 0.2 at u = 1/2
+    v, om = R * (wR + wL) / 2, omega_of(wR, wL)
+    v_dot = R * (a[0] + a[1]) / 2
+    c, s = math.cos(th), math.sin(th)
+    assert y[IDX["eta_dot"]] == pytest.approx(eta, rel=1e-9)
+    assert y[IDX["x_ddot"]] == pytest.approx(v_dot * c - v * om * s - etad * s - eta * om * c, rel=1e-9)
+    assert y[IDX["y_ddot"]] == pytest.approx(v_dot * s + v * om * c + etad * c - eta * om * s, rel=1e-9)
+    assert y[IDX["theta_ddot"]] == pytest.approx(R * (a[0] - a[1]) / (2 * B_HALF), rel=1e-9)
+    assert abs(etad * s) > 1.0 and abs(etad * c) > 1.0  # the eta_ddot terms are not small here
+
+
 def test_every_term_of_eq3_together_at_general_states():
     """All on (paper disturbances, slips after onset, torque, turning): M phi_ddot equals the
     sum of the terms of eq (3) at 40 random states, to rounding."""
