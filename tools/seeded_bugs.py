@@ -5,9 +5,10 @@
     python tools/seeded_bugs.py coriolis-L tau2-start   # some bugs only
 
 Each bug is applied to a scratch copy of the checkout (the files git tracks or would
-track), never to the checkout itself, and the fast tier runs in that copy (its own FMU
-build included, so fmu_src/ and cosim/ bugs reach the FMUs) with ``-x``: the first failing
-test is reported.  The copy without a bug is run first and must pass.
+track), never to the checkout itself, and the whole fast tier runs in that copy (its own
+FMU build included, so fmu_src/ and cosim/ bugs reach the FMUs); the number of failing
+tests and the files they are in are reported.  The copy without a bug is run first and
+must pass.  About 25 s per bug on an idle 2-core machine.
 tests/test_benchmark.py is left out: it needs the checkout's build/ (an SSP file).
 Exit status 0 when every bug was caught, 1 otherwise.  docs/testing.md lists the results.
 """
@@ -75,14 +76,16 @@ def scratch_copy(dest: Path) -> None:
 
 
 def fast_tier(copy: Path):
-    """Run the fast tier in ``copy``; (exit code, first failing test or '', seconds)."""
+    """Run the fast tier in ``copy``; (exit code, failing tests' summary, seconds)."""
     env = dict(os.environ, PYTHONPATH=str(copy))
     t0 = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "pytest", "-m", "not slow", "-x", "-q",
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-m", "not slow", "-q",
                            "-p", "no:cacheprovider", "--ignore", "tests/test_benchmark.py"],
                           cwd=copy, env=env, capture_output=True, text=True)
     failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", proc.stdout, re.M)
-    return proc.returncode, (failed[0] if failed else ""), time.monotonic() - t0
+    files = sorted({f.split("::")[0].removeprefix("tests/") for f in failed})
+    summary = f"{len(failed)} failed: {', '.join(files)}" if failed else ""
+    return proc.returncode, summary, time.monotonic() - t0
 
 
 def main(argv=None) -> int:
