@@ -85,7 +85,6 @@ def test_torque_is_eq21_when_tau2_is_off():
     tau1 = e["hw"] @ np.linalg.solve(M, tau)   # what the law used as tau1
     assert tau1 == pytest.approx(e["tau1"], abs=1e-9)  # rounding only
     # and term by term: removing each term of (21) moves tau1 by more than 1 m/s2
-    d, lam = g["d"], g["lam"]
     terms = {"k2 (x2 + xi2)": g["k2"] * (e["x2"] + np.array(state["xi2"])),
              "k1 x1": g["k1"] * e["x1"], "xi2_dot": e["xi2d"]}
     for name, term in terms.items():
