@@ -1,22 +1,47 @@
-"""Rerun recordings of a run: the robot on the plane and the signal groups over ``sim_time``.
+"""Rerun recordings of a run: the robot on the plane and the signals over ``sim_time``.
 
-The master hands over blocks of rows (times in s, values in SI units); each block becomes one
-``send_columns`` per entity, because one ``log()`` per signal per step costs ~100 us a call.
+What a recording holds (``<p>`` = "" for one run, the controller's name in a comparison):
+
+- ``<p>/signals``: every recorded signal of a sample as one field of the struct component
+  ``Signals:values`` (field = signal name, float64, SI units; ``e_norm`` = hypot(e_x, e_y)
+  and ``xi2_err_k`` = xi2_k - D1_k are derived here). The blueprint's plots pick fields with
+  component mappings. One struct per sample shares one time and one row-id column among all
+  signals, where an entity per signal group repeated both: the files are smaller, and they
+  are written as a few large chunks, which the viewer loads many times faster than the
+  hundreds of small ones it got before.
+- ``<p>/world`` (static y mirror), ``<p>/world/robot`` (Transform3D per sample; the true pose
+  when ``x_true``, ``y_true``, ``theta_true`` exist, else the measured one), its chassis drawn
+  once below it, ``<p>/world/trail`` (the path, one LineStrips2D segment per TRAIL_SEGMENT
+  samples), ``<p>/world/target`` (the reference point x_Z, y_Z per sample; once, at
+  ``/world/target``, in a comparison), and static ``world/reference`` and ``world/grid``.
+
+The default blueprint opens on an overview (the plane and the plots that tell how a run
+went), with the other signals on further tabs. Every series aggregates by min/max, so no peak
+and no chattering is averaged away when a pixel covers many samples; every colour keeps a 3:1
+contrast on the viewer's light and dark themes.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.blueprint.encodings import ComponentSourceKind, VisualizerComponentMapping
 
+from controller import registry
 from plant.robot import WmrParams
 
 APP_ID = "wmr_asmc_cosim"
 TIMELINE = "sim_time"
+SIGNALS_COMPONENT = "Signals:values"   # archetype "Signals", component "values"
+STEADY_FROM_S = 10.0    # start of the steady-state plots: the metrics' "t >= 10 s"
+TRAIL_SEGMENT = 20      # samples per trail segment: the trail lags the robot by at most this
+CHUNK_ROWS = 1 << 16    # rows buffered before a write; the viewer loads few large chunks fastest
 
 
 def robot_geometry(params: Optional[Dict] = None) -> Dict[str, float]:
@@ -26,41 +51,138 @@ def robot_geometry(params: Optional[Dict] = None) -> Dict[str, float]:
     params = params or {}
     return {k: float(params.get(k, getattr(p, k))) for k in ("b", "r", "a")}
 
-# Chosen to read on the viewer's dark background. Right wheel red, left wheel blue.
-_RIGHT, _LEFT, _GREEN, _YELLOW = (230, 60, 60), (70, 140, 240), (60, 190, 90), (240, 210, 60)
-_C1, _C2 = (170, 120, 230), (255, 150, 40)      # first / second component of the ASMC vectors
-_GREY = (150, 150, 150)
-_RUN_COLORS = ((90, 170, 255), (255, 140, 50), (90, 210, 120), (200, 120, 240))
+
+# --- colours --------------------------------------------------------------------------------
+# Each controller has a family of four colours (registry order: ASMC blue, DOSM orange), so a
+# controller keeps its hue in every plot and on the plane. Every colour has a contrast of at
+# least 3:1 against both the viewer's light (white) and dark (#0d1011) backgrounds.
+FAMILIES: Tuple[Tuple[Tuple[int, int, int], ...], ...] = (
+    ((40, 120, 220), (0, 150, 160), (140, 86, 200), (40, 150, 60)),     # blue, teal, purple, green
+    ((220, 110, 0), (210, 50, 50), (170, 130, 0), (210, 80, 160)),      # orange, red, ochre, pink
+    ((40, 150, 60), (120, 140, 0), (0, 140, 140), (160, 100, 40)),      # green, olive, teal, brown
+    ((190, 60, 190), (120, 90, 230), (160, 100, 40), (0, 140, 190)),    # magenta, violet, brown, cyan
+)
+FAMILY_NAMES = ("blue", "orange", "green", "magenta")
+GREY = (128, 128, 128)              # the reference curve
+GRID = (128, 128, 128, 90)          # grid lines, translucent so that they stay behind
 
 
-def _light(c: Tuple[int, int, int]) -> Tuple[int, int, int]:
-    """Paler shade of ``c``: the reference/true value drawn next to its estimate or command."""
-    return tuple(int(v + 0.55 * (255 - v)) for v in c)
+def family_of(controller: Optional[str], default: int = 0) -> int:
+    """Colour family of a controller: its place in the registry, else ``default``."""
+    names = registry.names()
+    return names.index(controller) % len(FAMILIES) if controller in names else default % len(FAMILIES)
 
 
-NORM = "|e|"   # derived series hypot(e_x, e_y)
-# Group -> (signal, colour); the blueprint stacks the groups in this order.
-GROUPS: Dict[str, Tuple[Tuple[str, tuple], ...]] = {
-    "tracking_error": (("e_x", _RIGHT), ("e_y", _LEFT), (NORM, _YELLOW)),
-    "torque": (("tau_R", _RIGHT), ("tau_L", _LEFT)),
-    "wheel_speed": (("phi_dot_R", _RIGHT), ("phi_dot_L", _LEFT),
-                    ("phi_dot_R_cmd", _light(_RIGHT)), ("phi_dot_L_cmd", _light(_LEFT))),
-    "slip": (("gamma_dot_R", _RIGHT), ("gamma_dot_L", _LEFT), ("eta_dot", _GREEN)),
-    "disturbance": (("tau_d_R", _RIGHT), ("tau_d_L", _LEFT)),
-    "observer": (("xi2_1", _C1), ("D1_1", _light(_C1)), ("xi2_2", _C2), ("D1_2", _light(_C2))),
-    "sliding": (("s_1", _C1), ("s_2", _C2), ("s_v_R", _RIGHT), ("s_v_L", _LEFT)),
-    "tau2": (("tau2_1", _C1), ("tau2_2", _C2)),
-    "pose": (("x", _RIGHT), ("y", _GREEN), ("theta", _LEFT)),
+def _title_of(controller: Optional[str], fallback: str) -> str:
+    return registry.get(controller).title if controller in registry.names() else fallback
+
+
+# --- signals and plots ------------------------------------------------------------------------
+# Derived signals: name -> (the recorded signals it needs, how).
+DERIVED = {
+    "e_norm": (("e_x", "e_y"), np.hypot),
+    "xi2_err_1": (("xi2_1", "D1_1"), np.subtract),
+    "xi2_err_2": (("xi2_2", "D1_2"), np.subtract),
+}
+
+# Signal families, in order: what read_series() returns for ``<prefix>/signals/<group>``.
+GROUPS: Dict[str, Tuple[str, ...]] = {
+    "tracking_error": ("e_x", "e_y", "e_norm"),
+    "torque": ("tau_R", "tau_L", "tau_applied_R", "tau_applied_L"),
+    "wheel_speed": ("phi_dot_R", "phi_dot_L", "phi_dot_R_cmd", "phi_dot_L_cmd"),
+    "slip": ("gamma_dot_R", "gamma_dot_L", "eta_dot"),
+    "disturbance": ("tau_d_R", "tau_d_L"),
+    "observer": ("xi2_1", "D1_1", "xi2_2", "D1_2"),
+    "observer_error": ("xi2_err_1", "xi2_err_2"),
+    "sliding": ("s_1", "s_2"),
+    "wheel_sliding": ("s_v_R", "s_v_L"),
+    "tau2": ("tau2_1", "tau2_2"),
+    "position": ("x", "y", "x_true", "y_true"),
+    "heading": ("theta", "theta_true"),
+    "reference": ("x_Z", "y_Z"),
 }
 
 
 @dataclass(frozen=True)
-class _Group:
-    path: str
-    names: Tuple[str, ...]
-    colors: Tuple[tuple, ...]
-    cols: np.ndarray                 # columns of the block, in ``names`` order (without NORM)
-    with_norm: bool
+class Plot:
+    """One time-series view: one quantity, its unit, and (signal, legend label) pairs."""
+
+    quantity: str
+    unit: str
+    series: Tuple[Tuple[str, str], ...]
+
+    def title(self, steady_from: Optional[float] = None) -> str:
+        when = f", t >= {steady_from:g} s" if steady_from is not None else ""
+        return f"{self.quantity}{when} ({self.unit})"
+
+
+PLOTS: Dict[str, Plot] = {
+    "error": Plot("tracking error, reference - M", "m", (("e_x", "e_x"), ("e_y", "e_y"), ("e_norm", "|e|"))),
+    "error_x": Plot("tracking error in x, e_x", "m", (("e_x", "e_x"),)),
+    "error_y": Plot("tracking error in y, e_y", "m", (("e_y", "e_y"),)),
+    "error_norm": Plot("tracking error |e|", "m", (("e_norm", "|e|"),)),
+    "torque": Plot("wheel torque", "N.m", (("tau_R", "right"), ("tau_L", "left"),
+                                          ("tau_applied_R", "right, applied"),
+                                          ("tau_applied_L", "left, applied"))),
+    "torque_R": Plot("right wheel torque", "N.m", (("tau_R", "commanded"), ("tau_applied_R", "applied"))),
+    "torque_L": Plot("left wheel torque", "N.m", (("tau_L", "commanded"), ("tau_applied_L", "applied"))),
+    "disturbance": Plot("input torque disturbance tau_d", "N.m", (("tau_d_R", "right"), ("tau_d_L", "left"))),
+    "wheel_speed": Plot("wheel speed", "rad/s", (("phi_dot_R", "right"), ("phi_dot_L", "left"),
+                                               ("phi_dot_R_cmd", "right, commanded"),
+                                               ("phi_dot_L_cmd", "left, commanded"))),
+    "slip": Plot("slip velocity", "m/s", (("gamma_dot_R", "right, longitudinal"),
+                                         ("gamma_dot_L", "left, longitudinal"), ("eta_dot", "lateral"))),
+    "observer": Plot("observer: disturbance D1 and estimate xi2", "m/s",
+                     (("D1_1", "D1 x"), ("xi2_1", "xi2 x"), ("D1_2", "D1 y"), ("xi2_2", "xi2 y"))),
+    "observer_error": Plot("observer estimation error xi2 - D1", "m/s", (("xi2_err_1", "x"), ("xi2_err_2", "y"))),
+    "sliding": Plot("ASMC sliding variable s, eq (19)", "m/s2", (("s_1", "s x"), ("s_2", "s y"))),
+    "tau2": Plot("ASMC adaptive term tau2, eq (22)", "m/s2", (("tau2_1", "tau2 x"), ("tau2_2", "tau2 y"))),
+    "wheel_sliding": Plot("DOSM wheel-speed sliding variable s_v", "rad/s", (("s_v_R", "right"), ("s_v_L", "left"))),
+    "position_x": Plot("position x of M", "m", (("x", "measured"), ("x_true", "true"))),
+    "position_y": Plot("position y of M", "m", (("y", "measured"), ("y_true", "true"))),
+    "heading": Plot("heading theta, unwrapped", "rad", (("theta", "measured"), ("theta_true", "true"))),
+}
+STEADY = "@steady"   # suffix of a plot key: the same plot from STEADY_FROM_S on
+
+# (tab name, plot keys); the first tab also holds the plane view. Plots without any recorded
+# signal are left out, and so are tabs left empty.
+SINGLE_TABS = (
+    ("overview", ("error", "error" + STEADY, "torque", "observer", "observer_error", "wheel_speed")),
+    ("tracking", ("error", "error" + STEADY, "position_x", "position_y", "heading")),
+    ("torques and wheels", ("torque", "disturbance", "wheel_speed", "slip")),
+    ("controller", ("observer", "observer_error", "sliding", "tau2", "wheel_sliding")),
+)
+COMPARE_TABS = (
+    ("overview", ("error_norm", "error_norm" + STEADY, "torque_R", "torque_L", "observer", "observer_error")),
+    ("tracking", ("error_x", "error_y", "error_x" + STEADY, "error_y" + STEADY, "position_x", "position_y",
+                  "heading")),
+    ("torques and wheels", ("torque_R", "torque_L", "disturbance", "wheel_speed", "slip")),
+    ("controller", ("observer", "observer_error", "sliding", "tau2", "wheel_sliding")),
+)
+OVERVIEW_PLOTS = 6      # at most, beside the plane
+
+
+def plot_signals() -> Tuple[str, ...]:
+    """Every signal a plot shows, in a fixed order: the fields a recording may hold."""
+    seen = dict.fromkeys(s for p in PLOTS.values() for s, _ in p.series)
+    return tuple(dict.fromkeys([*seen, "x", "y", "theta", "x_true", "y_true", "theta_true", "x_Z", "y_Z"]))
+
+
+def recorded_fields(signal_names: Sequence[str]) -> Tuple[str, ...]:
+    """The struct fields recorded for a run with these signals (derived ones included)."""
+    have = set(signal_names)
+    have |= {d for d, (need, _) in DERIVED.items() if set(need) <= have}
+    return tuple(s for s in plot_signals() if s in have and s not in ("x_Z", "y_Z"))
+
+
+@dataclass(frozen=True)
+class _Run:
+    """One run in a blueprint: entity root, legend prefix, colour family, recorded fields."""
+
+    root: str
+    label: str
+    family: int
+    fields: Tuple[str, ...]
 
 
 def _root(prefix: str) -> str:
@@ -68,26 +190,41 @@ def _root(prefix: str) -> str:
     return f"/{p}" if p else ""
 
 
-def _plan_groups(root: str, signal_names: Sequence[str]) -> Tuple[_Group, ...]:
-    """The groups that have at least one signal present, with the columns that feed them."""
-    index = {n: i for i, n in enumerate(signal_names)}
-    out = []
-    for group, members in GROUPS.items():
-        present = [(n, c) for n, c in members if n in index]
-        with_norm = group == "tracking_error" and "e_x" in index and "e_y" in index
-        if not present:
-            continue
-        if with_norm:
-            present.append(next(m for m in members if m[0] == NORM))
-        names = tuple(n for n, _ in present)
-        out.append(_Group(f"{root}/signals/{group}", names, tuple(c for _, c in present),
-                          np.array([index[n] for n in names if n != NORM], dtype=np.intp), with_norm))
-    return tuple(out)
-
-
 def _ns(times_s: np.ndarray) -> np.ndarray:
     # Float seconds would be truncated to ns by rerun (t*1e9 -> int); round ourselves.
     return np.round(np.asarray(times_s, dtype=np.float64) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+# --- blueprint ----------------------------------------------------------------------------------
+def _series(field: str, label: str, color) -> rr.blueprint.visualizers.Visualizer:
+    mapping = VisualizerComponentMapping(target="Scalars:scalars", source_kind=ComponentSourceKind.SourceComponent,
+                                         source_component=SIGNALS_COMPONENT, selector=f".{field}")
+    return rr.SeriesLines(names=label, colors=[color], widths=[1.5],
+                          aggregation_policy="MinMax").visualizer(mappings=[mapping])
+
+
+def _plot_view(key: str, runs: Sequence[_Run], compare: bool) -> Optional[rrb.TimeSeriesView]:
+    base, steady = key.split("@")[0], key.endswith(STEADY)
+    plot = PLOTS[base]
+    overrides = {}
+    # Later visualizers draw on top: the first run (the ASMC in the paper's pair) goes last, so
+    # that the other's chattering band does not hide it.
+    for run in reversed(runs):
+        present = [(s, lab) for s, lab in plot.series if s in run.fields]
+        if present:
+            fam = FAMILIES[run.family]
+            overrides[f"{run.root}/signals"] = [
+                _series(s, f"{run.label} {lab}" if compare else lab, fam[i % len(fam)])
+                for i, (s, lab) in enumerate(present)]
+    if not overrides:
+        return None
+    kw = {}
+    if steady:
+        kw["time_ranges"] = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.absolute(seconds=STEADY_FROM_S),
+                                                 end=rrb.TimeRangeBoundary.infinite())
+    return rrb.TimeSeriesView(origin="/", name=plot.title(STEADY_FROM_S if steady else None),
+                              contents=list(overrides), overrides=overrides,
+                              plot_legend=rrb.PlotLegend(corner="RightTop"), **kw)
 
 
 def _trail_range() -> rrb.VisibleTimeRanges:
@@ -95,53 +232,147 @@ def _trail_range() -> rrb.VisibleTimeRanges:
                                  end=rrb.TimeRangeBoundary.cursor_relative())
 
 
-def _plane_view(roots: Sequence[str], name: str) -> rrb.Spatial2DView:
+def _plane_view(runs: Sequence[_Run]) -> rrb.Spatial2DView:
     # The origin must be an ancestor of <root>/world (whose transform flips y) and of
     # <root>/world/robot, or the view ignores their transforms. The trail alone gets an
     # all-history time range; everything else stays latest-at (one robot, one target).
-    origin = (roots[0] if len(roots) == 1 else "") or "/"
+    roots = [r.root for r in runs]
+    shared = len(runs) > 1
+    origin = "/" if shared else (roots[0] or "/")
+    who = ", ".join(f"{r.label} {FAMILY_NAMES[r.family]}" for r in runs)
     return rrb.Spatial2DView(
-        origin=origin, name=name,
-        contents=[f"{r}/world/**" for r in roots] + (["/world/**"] if len(roots) > 1 else []),
+        origin=origin, name=f"robot on the plane, grid lines 1 m apart: {who}, reference grey",
+        contents=[f"{r}/world/**" for r in roots] + (["/world/**"] if shared else []),
         overrides={f"{r}/world/trail": _trail_range() for r in roots})
 
 
-def _layout(plane: rrb.View, series: Sequence[rrb.View], title: str) -> rrb.Blueprint:
-    """Plane on the left, the time-series views stacked on the right."""
-    if not series:
-        return rrb.Blueprint(plane)
-    return rrb.Blueprint(rrb.Horizontal(plane, rrb.Vertical(*series, name="signals"),
-                                        column_shares=[1, 1], name=title or None))
+def _blueprint(runs: Sequence[_Run], compare: bool, title: str = "") -> rrb.Blueprint:
+    tabs = []
+    for i, (name, keys) in enumerate(COMPARE_TABS if compare else SINGLE_TABS):
+        views = [v for v in (_plot_view(k, runs, compare) for k in keys) if v is not None]
+        if i == 0:
+            views = views[:OVERVIEW_PLOTS]
+            plots = rrb.Grid(*views, grid_columns=2) if views else None
+            tabs.append(rrb.Horizontal(_plane_view(runs), *([plots] if plots else []),
+                                       column_shares=[2, 3] if plots else None, name=name))
+        elif views:
+            tabs.append(rrb.Grid(*views, grid_columns=2, name=name))
+    return rrb.Blueprint(rrb.Tabs(*tabs, active_tab=0, name=title or None),
+                         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="collapsed", timeline=TIMELINE, play_state="following"))
 
 
-def _run_blueprint(root: str, groups: Sequence[_Group], title: str = "") -> rrb.Blueprint:
-    series = [rrb.TimeSeriesView(origin=g.path, name=g.path.rsplit("/", 1)[1]) for g in groups]
-    return _layout(_plane_view([root], title or "plane"), series, title)
+# --- the plane ----------------------------------------------------------------------------------
+def _log_world_frame(rec: rr.RecordingStream, world: str) -> None:
+    # Spatial2DView draws y downwards (image convention); mirror y so the plane reads with
+    # y up and a positive theta turns the robot anticlockwise on screen.
+    rec.log(world, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+
+
+def _log_reference(rec: rr.RecordingStream, world: str, reference_xy) -> None:
+    xy = np.asarray(reference_xy, dtype=np.float64).reshape(-1, 2)
+    # Above the trails, so that laps of the robots never hide it.
+    rec.log(f"{world}/reference", rr.LineStrips2D([xy], radii=rr.Radius.ui_points(0.75), colors=[GREY],
+                                                  labels=["reference"], show_labels=False,
+                                                  draw_order=30.0), static=True)
+
+
+def _log_grid(rec: rr.RecordingStream, world: str, lo: np.ndarray, hi: np.ndarray, step: float = 1.0) -> None:
+    """Static grid lines every ``step`` m covering [lo, hi] (m), labelled in m at two edges."""
+    x0, y0 = math.floor(lo[0] / step) * step, math.floor(lo[1] / step) * step
+    x1, y1 = math.ceil(hi[0] / step) * step, math.ceil(hi[1] / step) * step
+    xs = np.arange(x0, x1 + step / 2, step)
+    ys = np.arange(y0, y1 + step / 2, step)
+    lines = [[[x, y0], [x, y1]] for x in xs] + [[[x0, y], [x1, y]] for y in ys]
+    rec.log(f"{world}/grid/lines", rr.LineStrips2D(lines, radii=rr.Radius.ui_points(0.5), colors=[GRID],
+                                                   draw_order=0.0), static=True)
+    # Tick values just outside the bottom and left edges, the axis names just inside.
+    pos = [[x, y0 - 0.3 * step] for x in xs] + [[x0 - 0.35 * step, y] for y in ys]
+    labels = [f"{x:g}" for x in xs] + [f"{y:g}" for y in ys]
+    pos += [[x1 - 0.5 * step, y0 + 0.3 * step], [x0 + 0.5 * step, y1 - 0.3 * step]]
+    labels += ["x (m)", "y (m)"]
+    rec.log(f"{world}/grid/labels", rr.Points2D(pos, radii=rr.Radius.ui_points(0.0), colors=[GREY],
+                                                labels=labels, show_labels=True, draw_order=1.0), static=True)
+
+
+def _log_robot(rec: rr.RecordingStream, world: str, robot: Dict, family: int, label: str,
+               target: bool = True) -> None:
+    b, r, a = float(robot["b"]), float(robot["r"]), float(robot["a"])
+    color, wheel = FAMILIES[family][0], FAMILIES[family][2]
+    # Drawn in the robot frame (x forward, y to the left, origin at M); world/robot moves it.
+    rec.log(f"{world}/robot/body", rr.Boxes2D(mins=[[-0.1, -0.8 * b]], sizes=[[a + 0.25, 1.6 * b]],
+                                              colors=[color], draw_order=40.0), static=True)
+    # A point with the controller's name beside the robot (Boxes2D labels ignore the transform),
+    # on its right for even families and its left for odd ones, so that two names never overlap.
+    side = -1.0 if family % 2 == 0 else 1.0
+    rec.log(f"{world}/robot/label", rr.Points2D([[0.0, side * (1.2 * b + 0.3)]], radii=rr.Radius.ui_points(0.0),
+                                                colors=[color], labels=[label], show_labels=True,
+                                                draw_order=43.0), static=True)
+    rec.log(f"{world}/robot/wheels", rr.Boxes2D(centers=[[0.0, b], [0.0, -b]], half_sizes=[[r, 0.03], [r, 0.03]],
+                                                colors=[wheel], draw_order=41.0), static=True)
+    rec.log(f"{world}/robot/heading", rr.Arrows2D(origins=[[0.0, 0.0]], vectors=[[a + 0.3, 0.0]],
+                                                  colors=[color], draw_order=42.0), static=True)
+    # The trail is logged in segments of a few samples, each at its last sample's time; with the
+    # view's all-history range it is drawn up to the cursor at O(1) cost a sample.
+    rec.log(f"{world}/trail", rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(1.0),
+                                                          colors=[color + (200,)], draw_order=20.0),
+            static=True)
+    if target:
+        _log_target_style(rec, world)
+
+
+def _log_target_style(rec: rr.RecordingStream, world: str) -> None:
+    rec.log(f"{world}/target", rr.Points2D.from_fields(radii=rr.Radius.ui_points(3.5), colors=[GREY],
+                                                       draw_order=35.0), static=True)
 
 
 class RunRecorder:
     """Writes one run to ``path`` (.rrd) or to a caller's ``rec``, block by block.
 
-    Times are in s, values in the SI units of the signals named in ``signal_names``.
+    Times are in s, values in the SI units of the signals named in ``signal_names``. Rows are
+    buffered and written every ``chunk_rows`` rows and at close (with ``connect``, every
+    block, so that a live viewer follows the run).
     """
 
     def __init__(self, path, *, recording_id: str, signal_names: Sequence[str],
                  reference_xy: Optional[np.ndarray] = None, robot: Optional[dict] = None,
                  prefix: str = "", title: str = "", blueprint: bool = True,
-                 rec: "rr.RecordingStream | None" = None, connect: Optional[str] = None):
+                 rec: "rr.RecordingStream | None" = None, connect: Optional[str] = None,
+                 controller: Optional[str] = None, family: Optional[int] = None,
+                 target: bool = True, grid: bool = True, chunk_rows: Optional[int] = None):
         self.signal_names = tuple(signal_names)
         if len(set(self.signal_names)) != len(self.signal_names):
             raise ValueError("duplicate signal names")
+        if controller is None and " / " in title:   # the runner's "<scenario> / <controller>"
+            controller = title.rsplit(" / ", 1)[1].strip()
         self._root = _root(prefix)
-        self._groups = _plan_groups(self._root, self.signal_names)
+        self.fields = recorded_fields(self.signal_names)
         idx = {n: i for i, n in enumerate(self.signal_names)}
-        self._pose = [idx[n] for n in ("x", "y", "theta")] if {"x", "y", "theta"} <= idx.keys() else None
-        self._xy = [idx["x"], idx["y"]] if {"x", "y"} <= idx.keys() else None
-        self._ref = [idx["x_Z"], idx["y_Z"]] if {"x_Z", "y_Z"} <= idx.keys() else None
+        self._idx = idx
+        true_pose = {"x_true", "y_true", "theta_true"} <= idx.keys()
+        pose = ("x_true", "y_true", "theta_true") if true_pose else ("x", "y", "theta")
+        self._pose = [idx[n] for n in pose] if set(pose) <= idx.keys() else None
+        xy = pose[:2]
+        self._xy = [idx[n] for n in xy] if set(xy) <= idx.keys() else None
+        self._ref = [idx["x_Z"], idx["y_Z"]] if target and {"x_Z", "y_Z"} <= idx.keys() else None
+        self._chunk_rows = (0 if connect else CHUNK_ROWS) if chunk_rows is None else int(chunk_rows)
+        self._buf_t: List[np.ndarray] = []
+        self._buf_v: List[np.ndarray] = []
+        self._buffered = 0
+        self._trail_last: Optional[np.ndarray] = None   # last point of the previous segment
+        self._lo = np.full(2, np.inf)
+        self._hi = np.full(2, -np.inf)
+        self._grid = grid
+        if reference_xy is not None:
+            ref = np.asarray(reference_xy, dtype=np.float64).reshape(-1, 2)
+            self._lo, self._hi = np.minimum(self._lo, ref.min(0)), np.maximum(self._hi, ref.max(0))
         self._owns_rec = rec is None
         self._closed = False
         self.rows = 0
-        bp = _run_blueprint(self._root, self._groups, title) if blueprint else None
+        self.family = family_of(controller) if family is None else family % len(FAMILIES)
+        self.label = (robot or {}).get("label") or _title_of(controller, prefix.upper() or "robot")
+        run = _Run(self._root, self.label, self.family, self.fields)
+        bp = _blueprint([run], compare=False, title=title) if blueprint else None
         if rec is None:
             if path is None:
                 raise ValueError("give a path or a recording stream")
@@ -154,32 +385,12 @@ class RunRecorder:
         elif bp is not None:
             rec.send_blueprint(bp, make_active=False, make_default=True)
         self.rec = rec
-        self._log_static(reference_xy, {**robot_geometry(), **(robot or {})})
-
-    def _log_static(self, reference_xy, robot: dict) -> None:
-        rec, w = self.rec, self._root + "/world"
+        w = self._root + "/world"
         _log_world_frame(rec, w)
         if reference_xy is not None:
             _log_reference(rec, w, reference_xy)
-        b, r, a = float(robot["b"]), float(robot["r"]), float(robot["a"])
-        color = tuple(robot.get("color", _RUN_COLORS[0]))
-        # Drawn in the robot frame (x forward, y to the left, origin at M); world/robot moves it.
-        rec.log(f"{w}/robot/body", rr.Boxes2D(mins=[[-0.1, -0.8 * b]], sizes=[[a + 0.25, 1.6 * b]],
-                                              colors=[color], draw_order=10.0), static=True)
-        rec.log(f"{w}/robot/wheels", rr.Boxes2D(centers=[[0.0, b], [0.0, -b]],
-                                                half_sizes=[[r, 0.03], [r, 0.03]],
-                                                colors=[_LEFT, _RIGHT], draw_order=11.0), static=True)
-        rec.log(f"{w}/robot/heading", rr.Arrows2D(origins=[[0.0, 0.0]], vectors=[[a + 0.3, 0.0]],
-                                                  colors=[color], draw_order=12.0), static=True)
-        # A time-stamped Points2D per sample plus an all-history visible range in the blueprint
-        # draws the trail up to the cursor at O(1) cost a step; a growing LineStrips2D
-        # re-sent every block would cost O(n^2) and lag behind the robot by a block.
-        rec.log(f"{w}/trail", rr.Points2D.from_fields(radii=rr.Radius.ui_points(1.0), colors=[color]),
-                static=True)
-        rec.log(f"{w}/target", rr.Points2D.from_fields(radii=rr.Radius.ui_points(4.0),
-                                                       colors=[_GREEN]), static=True)
-        for g in self._groups:
-            rec.log(g.path, rr.SeriesLines(names=list(g.names), colors=list(g.colors)), static=True)
+        _log_robot(rec, w, {**robot_geometry(), **(robot or {})}, self.family, self.label,
+                   target=self._ref is not None)
         # log() goes through a batching thread, send_columns() does not: flush so that the
         # static chunks always precede the data and two equal runs give equal files
         rec.flush()
@@ -195,13 +406,31 @@ class RunRecorder:
                              f"got {t.shape} and {v.shape}")
         if len(t) == 0:
             return
+        self._buf_t.append(t.copy())
+        self._buf_v.append(v.copy())
+        self._buffered += len(t)
+        self.rows += len(t)
+        if self._buffered >= self._chunk_rows:
+            self._write()
+
+    def _column(self, v: np.ndarray, name: str) -> np.ndarray:
+        if name in DERIVED:
+            need, fn = DERIVED[name]
+            return fn(*(v[:, self._idx[n]] for n in need))
+        return v[:, self._idx[name]]
+
+    def _write(self) -> None:
+        if not self._buffered:
+            return
+        t, v = np.concatenate(self._buf_t), np.concatenate(self._buf_v)
+        self._buf_t, self._buf_v, self._buffered = [], [], 0
         rec, w = self.rec, self._root + "/world"
         index = [rr.TimeColumn(TIMELINE, duration=_ns(t))]
-        for g in self._groups:
-            data = v[:, g.cols]
-            if g.with_norm:
-                data = np.column_stack([data, np.hypot(data[:, 0], data[:, 1])])
-            rec.send_columns(g.path, index, rr.Scalars.columns(scalars=data))
+        if self.fields:
+            values = pa.StructArray.from_arrays([pa.array(self._column(v, n)) for n in self.fields],
+                                                names=list(self.fields))
+            rec.send_columns(f"{self._root}/signals", index,
+                             rr.DynamicArchetype.columns(archetype="Signals", components={"values": values}))
         if self._pose is not None:
             x, y, th = v[:, self._pose].T
             zero = np.zeros_like(x)
@@ -209,20 +438,39 @@ class RunRecorder:
                 translation=np.column_stack([x, y, zero]),
                 quaternion=np.column_stack([zero, zero, np.sin(th / 2), np.cos(th / 2)])))
         if self._xy is not None:
-            rec.send_columns(f"{w}/trail", index, rr.Points2D.columns(positions=v[:, self._xy]))
+            xy = v[:, self._xy]
+            self._lo, self._hi = np.minimum(self._lo, xy.min(0)), np.maximum(self._hi, xy.max(0))
+            self._log_trail(t, xy)
         if self._ref is not None:
             rec.send_columns(f"{w}/target", index, rr.Points2D.columns(positions=v[:, self._ref]))
-        self.rows += len(t)
+
+    def _log_trail(self, t: np.ndarray, xy: np.ndarray) -> None:
+        pts = xy if self._trail_last is None else np.vstack([self._trail_last, xy])
+        off = 0 if self._trail_last is None else 1            # pts[off + i] is the sample at t[i]
+        ends = np.arange(TRAIL_SEGMENT - 1, len(t), TRAIL_SEGMENT)
+        if len(ends) == 0 or ends[-1] != len(t) - 1:
+            ends = np.append(ends, len(t) - 1)
+        starts = np.concatenate([[0], ends[:-1] + off])       # each segment starts at the last end
+        strips = [pts[s:e + off + 1] for s, e in zip(starts, ends)]
+        self._trail_last = xy[-1:].copy()
+        self.rec.send_columns(f"{self._root}/world/trail", [rr.TimeColumn(TIMELINE, duration=_ns(t[ends]))],
+                              rr.LineStrips2D.columns(strips=strips))
 
     def close(self) -> None:
-        """Flush everything; on an owned stream also write the footer (idempotent)."""
+        """Write what is buffered and the grid; on an owned stream also the footer (idempotent)."""
         if self._closed:
             return
         self._closed = True
-        if self._owns_rec:
-            self.rec.disconnect()   # flushes, then writes the footer and closes the file
-        else:
-            self.rec.flush()
+        try:
+            self._write()
+            if self._grid and np.all(np.isfinite(self._lo)):
+                _log_grid(self.rec, self._root + "/world", self._lo - 0.5, self._hi + 0.5)
+                self.rec.flush()
+        finally:
+            if self._owns_rec:
+                self.rec.disconnect()   # flushes, then writes the footer and closes the file
+            else:
+                self.rec.flush()
 
     def __enter__(self) -> "RunRecorder":
         return self
@@ -231,82 +479,92 @@ class RunRecorder:
         self.close()
 
 
-def _log_world_frame(rec: rr.RecordingStream, world: str) -> None:
-    # Spatial2DView draws y downwards (image convention); mirror y so the plane reads with
-    # y up and a positive theta turns the robot anticlockwise on screen.
-    rec.log(world, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-
-
-def _log_reference(rec: rr.RecordingStream, world: str, reference_xy) -> None:
-    xy = np.asarray(reference_xy, dtype=np.float64).reshape(-1, 2)
-    rec.log(f"{world}/reference", rr.LineStrips2D([xy], radii=rr.Radius.ui_points(0.75),
-                                                  colors=[_GREY], draw_order=1.0), static=True)
-
-
 def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.ndarray]],
-                     reference_xy, robot: Optional[dict] = None, block: int = 1000) -> None:
-    """One .rrd with each run (``{"time": s, signal: values}``) under its own prefix.
+                     reference_xy, robot: Optional[dict] = None, block: Optional[int] = None) -> None:
+    """One .rrd with each run (``{"time": s, signal: values}``, keyed by controller) under its
+    own prefix, on one time line.
 
-    The blueprint puts both robots on one plane and, per signal group, every run's series in
-    one plot, labelled ``<run> <signal>``.
+    The blueprint puts the robots on one plane, and each plot shows every run's series in the
+    run's colour family, labelled ``<CONTROLLER> <series>``. ``block``: rows per chunk
+    (default CHUNK_ROWS).
     """
     rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
-    plans = {name: _plan_groups(_root(name), [k for k in run if k != "time"])
-             for name, run in runs.items()}
-    rec.save(Path(path), default_blueprint=_comparison_blueprint(plans))
+    plan = []
+    for i, (name, run) in enumerate(runs.items()):
+        names = [k for k in run if k != "time"]
+        plan.append(_Run(_root(name), _title_of(name, name.upper()), family_of(name, default=i),
+                         recorded_fields(names)))
+    rec.save(Path(path), default_blueprint=_blueprint(plan, compare=True))
     try:
         _log_world_frame(rec, "/world")
         if reference_xy is not None:
             _log_reference(rec, "/world", reference_xy)
-        for i, (name, run) in enumerate(runs.items()):
+        lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+        if reference_xy is not None:
+            ref = np.asarray(reference_xy, dtype=np.float64).reshape(-1, 2)
+            lo, hi = ref.min(0), ref.max(0)
+        target_done = False
+        for (name, run), p in zip(runs.items(), plan):
             names = [k for k in run if k != "time"]
             t = np.asarray(run["time"], dtype=np.float64)
             values = np.column_stack([np.asarray(run[n], dtype=np.float64) for n in names]) \
                 if names else np.empty((len(t), 0))
-            style = {**robot_geometry(robot), "color": _RUN_COLORS[i % len(_RUN_COLORS)]}
+            style = {**robot_geometry(robot), "label": p.label}
             with RunRecorder(None, recording_id=recording_id, signal_names=names, robot=style,
-                             prefix=name, blueprint=False, rec=rec) as rr_run:
-                for s in range(0, len(t), block):
-                    rr_run.log_block(t[s:s + block], values[s:s + block])
+                             prefix=name, blueprint=False, rec=rec, family=p.family, grid=False,
+                             target=False, chunk_rows=block) as rr_run:
+                rr_run.log_block(t, values)
+                lo, hi = np.minimum(lo, rr_run._lo), np.maximum(hi, rr_run._hi)
+            if not target_done and {"x_Z", "y_Z"} <= set(names):
+                # the reference point is the same for every run: logged once
+                rec.send_columns("/world/target", [rr.TimeColumn(TIMELINE, duration=_ns(t))],
+                                 rr.Points2D.columns(positions=np.column_stack([run["x_Z"], run["y_Z"]])))
+                target_done = True
+        _log_target_style(rec, "/world")
+        if np.all(np.isfinite(lo)):
+            _log_grid(rec, "/world", lo - 0.5, hi + 0.5)
+        rec.flush()
     finally:
         rec.disconnect()
 
 
-def _comparison_blueprint(plans: Dict[str, Tuple[_Group, ...]]) -> rrb.Blueprint:
-    roots = [_root(n) for n in plans]
-    series = []
-    for group in GROUPS:
-        members = {n: g for n, gs in plans.items() for g in gs if g.path.endswith("/" + group)}
-        if not members:
-            continue
-        # Same data names in every run: relabel per run in the view, keep the stored names exact.
-        overrides = {}
-        for i, (n, g) in enumerate(members.items()):
-            colors = list(g.colors) if i == 0 else [_light(c) for c in g.colors]
-            overrides[g.path] = rr.SeriesLines(names=[f"{n} {s}" for s in g.names], colors=colors,
-                                               widths=[1.5 if i == 0 else 1.0] * len(g.names))
-        series.append(rrb.TimeSeriesView(origin="/", name=group,
-                                         contents=[g.path for g in members.values()],
-                                         overrides=overrides))
-    return _layout(_plane_view(roots, " vs ".join(plans)), series, " vs ".join(plans))
-
-
-def read_series(path, entity: str) -> Tuple[np.ndarray, np.ndarray]:
-    """Times (s) and values (n, k) of the Scalars logged at ``entity`` in the .rrd at ``path``."""
+# --- reading back ---------------------------------------------------------------------------------
+def read_signals(path, names: Optional[Sequence[str]] = None, prefix: str = "") -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
+    """Times (s) and {signal: values} recorded under ``<prefix>/signals`` in the .rrd at ``path``
+    (``names``: those signals, in that order, KeyError for a missing one; None: all)."""
     from rerun.chunk import RrdReader
 
     # Chunks rather than ChunkStore.reader(): the latter needs datafusion, not a rerun-sdk dependency.
-    entity = "/" + entity.strip("/")
+    entity = _root(prefix) + "/signals"
     chunks = (RrdReader(str(path)).stream()
-              .filter(content=entity, is_static=False, components="Scalars:scalars").to_chunks())
+              .filter(content=entity, is_static=False, components=SIGNALS_COMPONENT).to_chunks())
     if not chunks:
-        raise KeyError(f"no scalars at {entity} in {path}")
-    ns, rows = [], []
+        raise KeyError(f"no signals at {entity} in {path}")
+    ns, parts = [], []
     for c in chunks:
         batch = c.to_record_batch()
-        col = batch.column("Scalars:scalars")
         ns.append(batch.column(TIMELINE).cast("int64").to_numpy())
-        rows.append(col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), -1))
-    ns, values = np.concatenate(ns), np.concatenate(rows)
+        parts.append(batch.column(SIGNALS_COMPONENT).flatten())   # one struct per row
+    struct = pa.concat_arrays(parts)
+    fields = [f.name for f in struct.type]
+    wanted = fields if names is None else list(names)
+    missing = [n for n in wanted if n not in fields]
+    if missing:
+        raise KeyError(f"{', '.join(missing)} not recorded at {entity} in {path} (it has {', '.join(fields)})")
+    ns = np.concatenate(ns)
     order = np.argsort(ns, kind="stable")
-    return ns[order] / 1e9, values[order]
+    return ns[order] / 1e9, {n: struct.field(n).to_numpy(zero_copy_only=False)[order] for n in wanted}
+
+
+def read_series(path, entity: str) -> Tuple[np.ndarray, np.ndarray]:
+    """Times (s) and values (n, k) of the signal group ``[<prefix>/]signals/<group>`` (see GROUPS;
+    the group's recorded signals, in its order) of the .rrd at ``path``."""
+    parts = entity.strip("/").split("/")
+    if len(parts) < 2 or parts[-2] != "signals" or parts[-1] not in GROUPS:
+        raise KeyError(f"{entity!r} is not <prefix>/signals/<group> with a group of {', '.join(GROUPS)}")
+    prefix, group = "/".join(parts[:-2]), parts[-1]
+    t, cols = read_signals(path, prefix=prefix)
+    present = [n for n in GROUPS[group] if n in cols]
+    if not present:
+        raise KeyError(f"no signal of group {group} recorded in {path}")
+    return t, np.column_stack([cols[n] for n in present])

@@ -351,7 +351,8 @@ def screenshot(rrd: Path, out: Path, *, size: Tuple[int, int] = (1600, 900), the
                rerun_exe: Optional[str] = None) -> Dict:
     """Render ``rrd`` in the web viewer and write a PNG of the page to ``out``.
 
-    Returns {"load_s": s from opening the page until the viewer reports everything loaded,
+    Returns {"started_s": s from opening the page until the viewer runs, "load_s": until it
+    reports everything loaded,
     "settled_s": until two frames in a row were identical, "state": the viewer's state (see
     decode_viewer_state)}. Raises ScreenshotError when a step fails or ``timeout`` (s) passes.
     """
@@ -370,7 +371,7 @@ def screenshot(rrd: Path, out: Path, *, size: Tuple[int, int] = (1600, 900), the
         url = f"http://127.0.0.1:{web_port}/?url={data_url}&hide_welcome_screen&persist=0&theme={theme}"
         t0 = time.monotonic()
         cdp.call("Page.navigate", {"url": url}, session=session)
-        state = None
+        state, started_s = None, None
         while not _loaded(state):
             if time.monotonic() - t0 > timeout:
                 raise ScreenshotError(f"the viewer had not loaded {rrd.name} after {timeout:.0f} s "
@@ -378,6 +379,8 @@ def screenshot(rrd: Path, out: Path, *, size: Tuple[int, int] = (1600, 900), the
             time.sleep(poll)
             value = _evaluate(cdp, session, _STATE_JS)
             state = decode_viewer_state(base64.b64decode(value)) if value else None
+            if state is not None and started_s is None:
+                started_s = time.monotonic() - t0
         load_s = time.monotonic() - t0
         # A loaded file plays from its start (slowly, on a software rasterizer): show the whole
         # run instead, paused at its end, as a user who dragged the cursor there sees it.
@@ -399,7 +402,7 @@ def screenshot(rrd: Path, out: Path, *, size: Tuple[int, int] = (1600, 900), the
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_bytes(png)
-    return {"load_s": load_s, "settled_s": settled_s, "state": state}
+    return {"started_s": started_s, "load_s": load_s, "settled_s": settled_s, "state": state}
 
 
 def _size(text: str) -> Tuple[int, int]:
@@ -428,8 +431,8 @@ def main(argv=None) -> int:
     for view in res["state"]["views"]:
         for rep in view["reports"]:
             print(f"viewer {rep['severity']} in view {view['name']!r}: {rep['summary']}", file=sys.stderr)
-    print(f"{args.rrd.name}: loaded in {res['load_s']:.1f} s, picture settled at {res['settled_s']:.1f} s; "
-          f"wrote {args.out}")
+    print(f"{args.rrd.name}: viewer started at {res['started_s']:.1f} s, recording loaded at "
+          f"{res['load_s']:.1f} s, picture settled at {res['settled_s']:.1f} s; wrote {args.out}")
     return 0
 
 
