@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import time
@@ -13,12 +14,16 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from controller import asmc, dosm
-from cosim.recording import GROUPS, RunRecorder, read_series, write_comparison
+from cosim import recording as R
+from cosim.recording import (FAMILIES, GREY, GROUPS, PLOTS, RunRecorder, read_series, read_signals,
+                             write_comparison)
 from plant.wmr import OUTPUT_NAMES
 
 ASMC_NAMES = list(dict.fromkeys([*OUTPUT_NAMES, "tau_R", "tau_L", *asmc.DIAG_NAMES, "x_Z", "y_Z"]))
 DOSM_NAMES = list(dict.fromkeys([*OUTPUT_NAMES, "tau_R", "tau_L", *dosm.DIAG_NAMES, "x_Z", "y_Z"]))
+LAB = ["tau_applied_R", "tau_applied_L", "x_true", "y_true", "theta_true"]
 RERUN = Path(sys.executable).with_name("rerun")
+UNITS = {"m", "N.m", "rad/s", "m/s", "m/s2", "rad"}
 
 
 @pytest.fixture(autouse=True)
@@ -44,6 +49,9 @@ def synthetic_run(names, n=1500, h=1e-3, seed=0):
     v[:, col["e_x"]] = v[:, col["x_Z"]] - v[:, col["x"]]
     v[:, col["e_y"]] = v[:, col["y_Z"]] - v[:, col["y"]]
     v[:, col["tau_R"]] = 1.234567890123 * np.sin(7 * t) + 1e-13 * np.arange(n)  # needs float64
+    for true in ("x_true", "y_true", "theta_true"):
+        if true in col:   # the truth off the measurement by a known amount
+            v[:, col[true]] = v[:, col[true[:-5]]] + 0.05
     return t, v
 
 
@@ -85,6 +93,18 @@ def static_value(path, entity, component):
     raise KeyError((entity, component))
 
 
+def temporal(path, entity, component):
+    """(times in ns, values) of a temporal component, in time order."""
+    ns, vals = [], []
+    for c in chunks(path):
+        if not c.is_static and c.entity_path == entity:
+            batch = c.to_record_batch()
+            ns += batch.column(R.TIMELINE).cast("int64").to_pylist()
+            vals += batch.column(component).to_pylist()
+    order = np.argsort(ns, kind="stable")
+    return np.array(ns)[order], [vals[i] for i in order]
+
+
 def blueprint_rows(path):
     """{blueprint entity path: {component: value}} of the file's (only) blueprint store."""
     reader = RrdReader(str(path))
@@ -98,10 +118,27 @@ def blueprint_rows(path):
 
 
 def views(path):
+    """{view path: class, name, origin, query, series: [(entity, field, name, colour, policy)]}."""
     rows = blueprint_rows(path)
-    return {p: {"class": r["ViewBlueprint:class_identifier"], "origin": r["ViewBlueprint:space_origin"],
-                "query": rows[p + "/ViewContents"]["ViewContents:query"]}
-            for p, r in rows.items() if "ViewBlueprint:class_identifier" in r}
+    out = {}
+    for p, r in rows.items():
+        if "ViewBlueprint:class_identifier" not in r:
+            continue
+        series = []
+        for q, v in rows.items():
+            m = re.fullmatch(re.escape(p) + r"/ViewContents/overrides(/.*)/visualizers/[0-9a-f-]+", q)
+            if m and "VisualizerInstruction:component_map" in v:
+                (mapping,) = v["VisualizerInstruction:component_map"]
+                series.append((m.group(1), mapping["selector"].lstrip("."), v["SeriesLines:names"][0],
+                               v["SeriesLines:colors"][0], v["SeriesLines:aggregation_policy"][0]))
+        out[p] = {"class": r["ViewBlueprint:class_identifier"][0], "name": r["ViewBlueprint:display_name"][0],
+                  "origin": r["ViewBlueprint:space_origin"], "query": rows[p + "/ViewContents"]["ViewContents:query"],
+                  "series": sorted(series)}
+    return out
+
+
+def rgba(packed):
+    return tuple((packed >> s) & 0xFF for s in (24, 16, 8))
 
 
 def verify(path):
@@ -113,16 +150,23 @@ def verify(path):
     assert res.returncode == 0, res.stdout + res.stderr
 
 
+def rerun_cli(*args):
+    if not RERUN.exists():
+        pytest.skip("rerun CLI not next to the interpreter")
+    return subprocess.run([str(RERUN), *args], env={**os.environ, "CI": "1"}, capture_output=True,
+                          text=True, timeout=120)
+
+
 def test_asmc_run_round_trip(tmp_path):
     path = tmp_path / "run.rrd"
     t, v = write(path, ASMC_NAMES, title="ASMC test")
     col = {k: i for i, k in enumerate(ASMC_NAMES)}
-    groups = [f"/signals/{g}" for g in GROUPS]
-    world = ["/world/robot", "/world/trail", "/world/target"]
-    assert entity_rows(path) == {p: 1500 for p in groups + world}
+    # one struct entity for every signal; the plane's entities; a trail segment per 20 samples
+    assert entity_rows(path) == {"/signals": 1500, "/world/robot": 1500, "/world/target": 1500,
+                                 "/world/trail": 1500 // R.TRAIL_SEGMENT}
     statics = {c.entity_path for c in chunks(path) if c.is_static}
-    assert {"/world/reference", "/world/robot/body", "/world/robot/wheels",
-            "/world/robot/heading"} <= statics
+    assert {"/world/reference", "/world/robot/body", "/world/robot/wheels", "/world/robot/heading",
+            "/world/robot/label", "/world/grid/lines", "/world/grid/labels"} <= statics
 
     times, tau = read_series(path, "signals/torque")
     np.testing.assert_array_equal(np.round(times * 1e9), np.round(t * 1e9))
@@ -132,11 +176,25 @@ def test_asmc_run_round_trip(tmp_path):
     np.testing.assert_allclose(err, np.column_stack([e, np.hypot(e[:, 0], e[:, 1])]), rtol=0, atol=1e-15)
     _, obs = read_series(path, "signals/observer")
     np.testing.assert_array_equal(obs, v[:, [col[n] for n in ("xi2_1", "D1_1", "xi2_2", "D1_2")]])
-    assert static_value(path, "/signals/torque", "SeriesLines:names") == ["tau_R", "tau_L"]
-    assert static_value(path, "/signals/wheel_speed", "SeriesLines:names") == ["phi_dot_R", "phi_dot_L"]
-    assert static_value(path, "/signals/tracking_error", "SeriesLines:names") == ["e_x", "e_y", "|e|"]
+    _, est = read_signals(path, ["xi2_err_1", "xi2_err_2"])
+    np.testing.assert_array_equal(est["xi2_err_2"], v[:, col["xi2_2"]] - v[:, col["D1_2"]])
+    # every signal a plot shows is recorded, nothing else (no x_dot, phi_R...)
+    _, cols = read_signals(path)
+    assert set(cols) == {s for p in PLOTS.values() for s, _ in p.series if s in set(ASMC_NAMES) | set(R.DERIVED)}
+    assert "x_dot" not in cols and "phi_R" not in cols
     verify(path)
     RrdReader(str(path)).store()   # needs the footer's manifest
+
+
+def test_read_errors_name_the_problem(tmp_path):
+    path = tmp_path / "run.rrd"
+    write(path, ASMC_NAMES, blocks=(10,))
+    with pytest.raises(KeyError, match="group"):
+        read_series(path, "signals/nonsense")
+    with pytest.raises(KeyError, match="s_v_R not recorded"):
+        read_signals(path, ["tau_R", "s_v_R"])
+    with pytest.raises(KeyError, match="no signals at /dosm/signals"):
+        read_signals(path, prefix="dosm")
 
 
 def test_time_is_rounded_to_ns(tmp_path):
@@ -145,19 +203,17 @@ def test_time_is_rounded_to_ns(tmp_path):
     t = np.arange(1000) * 0.001 + 0.1   # 0.1 + k*1e-3 is rarely a whole number of ns in float64
     with RunRecorder(path, recording_id="t", signal_names=names) as rec:
         rec.log_block(t, np.ones((1000, 2)))
-    ns = np.concatenate([c.to_record_batch().column("sim_time").cast("int64").to_numpy()
-                         for c in chunks(path) if c.entity_path == "/signals/torque" and not c.is_static])
+    ns, _ = temporal(path, "/signals", R.SIGNALS_COMPONENT)
     np.testing.assert_array_equal(ns, np.round(t * 1e9).astype(np.int64))
 
 
 def test_robot_transform_moves_the_drawing(tmp_path):
     path = tmp_path / "robot.rrd"
-    t, v = write(path, ASMC_NAMES)
+    t, v = write(path, ASMC_NAMES, title="paper-circle / asmc")
     col = {k: i for i, k in enumerate(ASMC_NAMES)}
-    batches = [c.to_record_batch() for c in chunks(path) if c.entity_path == "/world/robot"]
-    # One transform per row, each a list of one element.
-    tr = np.concatenate([np.array(b.column("Transform3D:translation").to_pylist()) for b in batches])[:, 0]
-    q = np.concatenate([np.array(b.column("Transform3D:quaternion").to_pylist()) for b in batches])[:, 0]
+    _, tr = temporal(path, "/world/robot", "Transform3D:translation")
+    _, q = temporal(path, "/world/robot", "Transform3D:quaternion")
+    tr, q = np.array(tr)[:, 0], np.array(q)[:, 0]   # one transform per row, a list of one
     # Vec3D and Quaternion are float32 in rerun.
     np.testing.assert_allclose(tr[:, :2], v[:, [col["x"], col["y"]]], rtol=0, atol=1e-6)
     np.testing.assert_allclose(tr[:, 2], 0.0, atol=0)
@@ -166,46 +222,185 @@ def test_robot_transform_moves_the_drawing(tmp_path):
                                rtol=0, atol=1e-6)
     # The chassis is drawn once in the robot frame; the view's origin is an ancestor of the
     # transformed entity, so the viewer applies the transform to it.
-    (plane,) = [w for w in views(path).values() if w["class"] == ["2D"]]
+    (plane,) = [w for w in views(path).values() if w["class"] == "2D"]
     origin = plane["origin"][0].rstrip("/") + "/"
     assert "/world/robot/".startswith(origin) and origin != "/world/robot/"
     # Spatial2DView draws y down; the world entity mirrors y back to y-up.
     assert static_value(path, "/world", "Transform3D:scale") == [[1.0, -1.0, 1.0]]
     wheels = np.array(static_value(path, "/world/robot/wheels", "Boxes2D:centers"))
     np.testing.assert_allclose(np.abs(wheels[:, 1]), 0.3, atol=1e-7)   # at y = +-b, robot frame
+    assert static_value(path, "/world/robot/label", "Points2D:labels") == ["ASMC"]   # from the title
+
+
+def test_trail_is_every_sample_in_segments(tmp_path):
+    path = tmp_path / "trail.rrd"
+    # blocks of odd sizes and writes every 300 rows: segments cross block and chunk boundaries
+    t, v = write(path, ASMC_NAMES, blocks=(333, 7, 500, 660), chunk_rows=300)
+    col = {k: i for i, k in enumerate(ASMC_NAMES)}
+    ns, strips = temporal(path, "/world/trail", "LineStrips2D:strips")
+    strips = [np.array(s[0]) for s in strips]   # one strip per row
+    # each segment starts where the previous one ended, so the line is continuous...
+    for a, b in zip(strips, strips[1:]):
+        np.testing.assert_array_equal(a[-1], b[0])
+    pts = np.vstack([strips[0]] + [s[1:] for s in strips[1:]])
+    # ...and together they hold every sample, each segment logged at its last sample's time
+    np.testing.assert_allclose(pts, v[:, [col["x"], col["y"]]], rtol=0, atol=1e-6)
+    ends = np.cumsum([len(strips[0])] + [len(s) - 1 for s in strips[1:]]) - 1
+    np.testing.assert_array_equal(ns, np.round(t[ends] * 1e9).astype(np.int64))
+    assert max(len(s) for s in strips) <= R.TRAIL_SEGMENT + 1
+
+
+def test_chunks_follow_chunk_rows(tmp_path):
+    path = tmp_path / "c.rrd"
+    write(path, ASMC_NAMES, blocks=(500, 500, 500))   # default: one write at close
+    sizes = [c.num_rows for c in chunks(path) if c.entity_path == "/signals" and not c.is_static]
+    assert sizes == [1500]
+    path2 = tmp_path / "c2.rrd"
+    write(path2, ASMC_NAMES, blocks=(500, 500, 500), chunk_rows=0)   # as with --connect: every block
+    sizes = [c.num_rows for c in chunks(path2) if c.entity_path == "/signals" and not c.is_static]
+    assert sizes == [500, 500, 500]
+    assert read_signals(path, ["tau_R"])[1]["tau_R"].tolist() == read_signals(path2, ["tau_R"])[1]["tau_R"].tolist()
 
 
 def test_blueprint_layout(tmp_path):
     path = tmp_path / "bp.rrd"
-    write(path, ASMC_NAMES, prefix="asmc")
+    write(path, ASMC_NAMES, prefix="asmc", title="paper-circle / asmc")
     rows = blueprint_rows(path)
     w = views(path)
-    series = sorted(x["origin"][0] for x in w.values() if x["class"] == ["TimeSeries"])
-    assert series == sorted(f"/asmc/signals/{g}" for g in GROUPS)
-    (plane,) = [x for x in w.values() if x["class"] == ["2D"]]
-    assert plane["origin"] == ["/asmc"]
-    # Plane left, the stacked series right.
-    root = next(r for r in rows.values() if r.get("ContainerBlueprint:container_kind") == [2])
-    assert root["ContainerBlueprint:contents"][0].startswith("view/")
+    recorded = set(read_signals(path, prefix="asmc")[1])
+    # tabs, the overview first: the plane beside a grid of plots
+    (tabs,) = [r for r in rows.values() if r.get("ContainerBlueprint:container_kind") == [1]]
+    names = [rows["/" + c]["ContainerBlueprint:display_name"][0] for c in tabs["ContainerBlueprint:contents"]]
+    assert names == ["overview", "tracking", "torques and wheels", "controller"]
+    overview = rows["/" + tabs["ContainerBlueprint:contents"][0]]
+    first, grid = ("/" + c for c in overview["ContainerBlueprint:contents"])
+    assert w[first]["class"] == "2D" and w[first]["origin"] == ["/asmc"]
+    plots = [w["/" + p]["name"] for p in rows[grid]["ContainerBlueprint:contents"]]
+    assert plots == ["tracking error, reference - M (m)", "tracking error, reference - M, t >= 10 s (m)",
+                     "wheel torque (N.m)", "observer: disturbance D1 and estimate xi2 (m/s)",
+                     "observer estimation error xi2 - D1 (m/s)", "wheel speed (rad/s)"]
+    for x in w.values():
+        if x["class"] != "TimeSeries":
+            continue
+        # a name in words ending in a unit; one quantity, i.e. the series of one plot, per view
+        unit = x["name"].rsplit("(", 1)[1].rstrip(")")
+        assert unit in UNITS, x["name"]
+        fields = {s[1] for s in x["series"]}
+        assert any(fields <= {f for f, _ in p.series} for p in PLOTS.values()), x["name"]
+        assert fields <= recorded and x["series"]
+        # min/max aggregation on every series, so that no peak is averaged away
+        assert {s[4] for s in x["series"]} == {5}
+        assert len({s[2] for s in x["series"]}) == len(x["series"])   # distinct legend entries
+    steady = [p for p, x in w.items() if "t >= 10 s" in x["name"]]
+    assert steady
+    for p in steady:   # the steady-state plots show t >= STEADY_FROM_S only
+        (rng,) = rows[p + "/VisibleTimeRanges"]["VisibleTimeRanges:ranges"]
+        assert rng["timeline"] == R.TIMELINE and rng["range"]["start"] == int(R.STEADY_FROM_S * 1e9)
     trail = [p for p in rows if p.endswith("/overrides/asmc/world/trail/visualizers")]
     assert len(trail) == 1 and "VisibleTimeRanges:ranges" in rows[trail[0]]
-    assert set(entity_rows(path)) == {f"/asmc/signals/{g}" for g in GROUPS} | {
-        "/asmc/world/robot", "/asmc/world/trail", "/asmc/world/target"}
 
 
-def test_dosm_signals_skip_observer_groups(tmp_path):
-    path = tmp_path / "dosm.rrd"
-    t, v = write(path, DOSM_NAMES)
+def test_colours_are_legible_on_light_and_dark(tmp_path):
+    def lum(rgb):
+        c = [(x / 255) / 12.92 if x / 255 <= 0.04045 else ((x / 255 + 0.055) / 1.055) ** 2.4 for x in rgb]
+        return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]
+
+    def contrast(a, b):
+        hi, lo = sorted((lum(a), lum(b)), reverse=True)
+        return (hi + 0.05) / (lo + 0.05)
+
+    backgrounds = ((255, 255, 255), (13, 16, 17))   # the viewer's light and dark themes
+    for color in [c for fam in FAMILIES for c in fam] + [GREY]:
+        for bg in backgrounds:
+            assert contrast(color, bg) >= 3.0, (color, bg)   # WCAG's minimum for graphics
+    # and the recordings use those colours only
+    path = tmp_path / "cmp.rrd"
+    write_cmp(path)
+    used = {rgba(s[3]) for x in views(path).values() for s in x["series"]}
+    assert used <= {c for fam in FAMILIES for c in fam}
+
+
+def write_cmp(path, n=1200, lab=False, **kw):
+    runs = {}
+    for name, names in (("asmc", ASMC_NAMES), ("dosm", DOSM_NAMES)):
+        names = names + LAB if lab else names
+        t, v = synthetic_run(names, n=n, seed=len(name) + len(names))
+        runs[name] = {"time": t, **{k: v[:, i] for i, k in enumerate(names)}}
+    write_comparison(path, recording_id="cmp", runs=runs, reference_xy=reference(), **kw)
+    return runs
+
+
+def test_comparison_file(tmp_path):
+    path = tmp_path / "cmp.rrd"
+    runs = write_cmp(path, block=500)
+    reader = RrdReader(str(path))
+    assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1
     rows = entity_rows(path)
-    assert "/signals/observer" not in rows and "/signals/tau2" not in rows
-    assert rows["/signals/sliding"] == 1500
-    assert static_value(path, "/signals/sliding", "SeriesLines:names") == ["s_v_R", "s_v_L"]
-    assert static_value(path, "/signals/wheel_speed", "SeriesLines:names") == [
-        "phi_dot_R", "phi_dot_L", "phi_dot_R_cmd", "phi_dot_L_cmd"]
+    for p in ("asmc", "dosm"):
+        assert rows[f"/{p}/signals"] == 1200 and rows[f"/{p}/world/robot"] == 1200
+        assert f"/{p}/world/target" not in rows
+    assert rows["/world/target"] == 1200   # the reference point, the same for both: once
+    _, tau = read_series(path, "dosm/signals/torque")
+    np.testing.assert_array_equal(tau[:, 1], runs["dosm"]["tau_L"])
+    _, dosm_cols = read_signals(path, prefix="dosm")
+    assert "xi2_1" not in dosm_cols and "s_v_R" in dosm_cols
+    w = views(path).values()
+    (plane,) = [x for x in w if x["class"] == "2D"]
+    assert plane["origin"] == ["/"]
+    assert {"/asmc/world/**", "/dosm/world/**", "/world/**"} <= set(plane["query"])
+    assert "ASMC blue" in plane["name"] and "DOSM orange" in plane["name"]
+    assert static_value(path, "/dosm/world/robot/label", "Points2D:labels") == ["DOSM"]
+    # every view of both: each run's series, labelled with the controller, in its colour family
+    torques = [x for x in w if x["name"] == "right wheel torque (N.m)"]
+    assert len(torques) == 2   # on the overview and on its tab
+    assert [(e, f, n, rgba(c)) for e, f, n, c, _ in torques[0]["series"]] == [
+        ("/asmc/signals", "tau_R", "ASMC commanded", FAMILIES[0][0]),
+        ("/dosm/signals", "tau_R", "DOSM commanded", FAMILIES[1][0])]
+    (sliding,) = [x for x in w if x["name"].startswith("DOSM wheel-speed sliding")]
+    assert {s[0] for s in sliding["series"]} == {"/dosm/signals"}   # not mixed with the ASMC's s
+    verify(path)
+
+
+def test_lab_signals_beside_their_counterparts(tmp_path):
+    path = tmp_path / "lab.rrd"
+    names = ASMC_NAMES + LAB
+    t, v = write(path, names)
+    col = {k: i for i, k in enumerate(names)}
+    _, torque = read_series(path, "signals/torque")
+    np.testing.assert_array_equal(torque[:, 2:], v[:, [col["tau_applied_R"], col["tau_applied_L"]]])
+    w = {x["name"]: x for x in views(path).values()}
+    assert {s[2] for s in w["wheel torque (N.m)"]["series"]} == {
+        "left", "left, applied", "right", "right, applied"}
+    assert {s[1] for s in w["position x of M (m)"]["series"]} == {"x", "x_true"}
+    assert {s[1] for s in w["heading theta, unwrapped (rad)"]["series"]} == {"theta", "theta_true"}
+    # the plane shows where the robot truly is
+    _, tr = temporal(path, "/world/robot", "Transform3D:translation")
+    np.testing.assert_allclose(np.array(tr)[:, 0, :2], v[:, [col["x_true"], col["y_true"]]], atol=1e-6)
+    _, strips = temporal(path, "/world/trail", "LineStrips2D:strips")
+    np.testing.assert_allclose(strips[0][0][0], v[0, [col["x_true"], col["y_true"]]], atol=1e-6)
+    # without them, no such series
+    path2 = tmp_path / "plain.rrd"
+    write(path2, ASMC_NAMES)
+    w2 = {x["name"]: x for x in views(path2).values()}
+    assert {s[2] for s in w2["wheel torque (N.m)"]["series"]} == {"left", "right"}
+
+
+def test_dosm_signals_skip_observer_plots(tmp_path):
+    path = tmp_path / "dosm.rrd"
+    t, v = write(path, DOSM_NAMES, title="paper-circle / dosm")
+    _, cols = read_signals(path)
+    assert not {"xi2_1", "D1_1", "tau2_1", "s_1", "xi2_err_1"} & set(cols)
     _, ws = read_series(path, "signals/wheel_speed")
     col = {k: i for i, k in enumerate(DOSM_NAMES)}
     np.testing.assert_array_equal(ws[:, 2], v[:, col["phi_dot_R_cmd"]])
-    assert not any("/observer" in x["origin"][0] for x in views(path).values())
+    _, sv = read_series(path, "signals/wheel_sliding")
+    np.testing.assert_array_equal(sv, v[:, [col["s_v_R"], col["s_v_L"]]])
+    names = {x["name"] for x in views(path).values()}
+    assert not any("observer" in n for n in names)
+    assert "DOSM wheel-speed sliding variable s_v (rad/s)" in names
+    # DOSM in its own colour family, as in the comparison
+    (plane,) = [x for x in views(path).values() if x["class"] == "2D"]
+    assert "DOSM orange" in plane["name"]
     verify(path)
 
 
@@ -214,7 +409,8 @@ def test_only_some_signals(tmp_path):
     names = ["x", "y", "tau_L"]   # no theta: no transform, but a trail
     with RunRecorder(path, recording_id="few", signal_names=names, blueprint=False) as rec:
         rec.log_block(np.arange(10) * 0.01, np.arange(30.0).reshape(10, 3))
-    assert entity_rows(path) == {"/signals/torque": 10, "/signals/pose": 10, "/world/trail": 10}
+    assert entity_rows(path) == {"/signals": 10, "/world/trail": 1}
+    assert list(read_signals(path)[1]) == ["tau_L", "x", "y"]
     assert RrdReader(str(path)).blueprints() == []
     verify(path)
 
@@ -256,31 +452,37 @@ def test_callers_stream_is_only_flushed(tmp_path):
     stream.log("after", rr.TextLog("still open"), static=True)   # the stream was not closed
     stream.disconnect()
     assert any(c.entity_path == "/after" for c in chunks(path))
-    assert entity_rows(path) == {"/a/signals/torque": 5}
+    assert entity_rows(path) == {"/a/signals": 5}
 
 
-def test_comparison_file(tmp_path):
-    path = tmp_path / "cmp.rrd"
-    runs = {}
-    for name, names in (("asmc", ASMC_NAMES), ("dosm", DOSM_NAMES)):
-        t, v = synthetic_run(names, n=1200, seed=len(name) + len(names))
-        runs[name] = {"time": t, **{k: v[:, i] for i, k in enumerate(names)}}
-    write_comparison(path, recording_id="cmp", runs=runs, reference_xy=reference(), block=500)
-    reader = RrdReader(str(path))
-    assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1
-    rows = entity_rows(path)
-    for p in ("asmc", "dosm"):
-        assert rows[f"/{p}/signals/torque"] == 1200 and rows[f"/{p}/world/robot"] == 1200
-    assert "/dosm/signals/observer" not in rows and "/asmc/signals/observer" in rows
-    _, tau = read_series(path, "dosm/signals/torque")
-    np.testing.assert_array_equal(tau[:, 1], runs["dosm"]["tau_L"])
-    w = views(path).values()
-    (plane,) = [x for x in w if x["class"] == ["2D"]]
-    assert plane["origin"] == ["/"]
-    assert {"/asmc/world/**", "/dosm/world/**"} <= set(plane["query"])
-    (torque,) = [x for x in w if x["class"] == ["TimeSeries"] and "/asmc/signals/torque" in x["query"]]
-    assert "/dosm/signals/torque" in torque["query"]
-    verify(path)
+def test_paper_sized_comparison_is_small_optimized_and_deterministic(tmp_path):
+    """40 s at 1 ms of both controllers with the lab signals: within the 29 MB the old layout
+    took without them, few chunks, no warning from `rerun rrd stats`, equal files for equal runs.
+    Noise is the worst case for compression: the real runs come out smaller."""
+    a, b = tmp_path / "a.rrd", tmp_path / "b.rrd"
+    runs = write_cmp(a, n=40001, lab=True)
+    write_cmp(b, n=40001, lab=True)
+    assert a.stat().st_size <= 29_159_627
+    temporal_chunks = [c for c in chunks(a) if not c.is_static]
+    assert len(temporal_chunks) == 7   # signals, robot, trail per run, and the target
+    stats = rerun_cli("rrd", "stats", str(a))
+    assert stats.returncode == 0 and "unoptimized" not in stats.stdout + stats.stderr, stats.stdout[-600:]
+    cmp = rerun_cli("rrd", "compare", str(a), str(b))
+    assert cmp.returncode == 0, cmp.stdout[-600:] + cmp.stderr[-600:]
+    _, tau = read_series(a, "asmc/signals/torque")
+    np.testing.assert_array_equal(tau[:, 3], runs["asmc"]["tau_applied_L"])   # every sample kept
+
+
+def test_grid_covers_the_reference_and_the_path(tmp_path):
+    path = tmp_path / "g.rrd"
+    write(path, ASMC_NAMES)
+    lines = static_value(path, "/world/grid/lines", "LineStrips2D:strips")
+    pts = np.array([p for s in lines for p in s])
+    assert pts[:, 0].min() <= -2.5 and pts[:, 0].max() >= 2.5   # the 2 m circle, with a margin
+    xs = sorted({round(s[0][0], 6) for s in lines if s[0][0] == s[1][0]})
+    assert np.allclose(np.diff(xs), 1.0)   # lines 1 m apart, as the view's name says
+    labels = static_value(path, "/world/grid/labels", "Points2D:labels")
+    assert "x (m)" in labels and "y (m)" in labels and "0" in labels
 
 
 @pytest.mark.slow
