@@ -8,7 +8,7 @@ controllers against the reference (the paper's Figures 2 and 4), the x and y tra
 and the wheel torques (Figures 3 and 5), and the ASMC observer's estimate against the true
 disturbance; every figure with a panel or inset zoomed on the steady state. For a scenario
 run under lab conditions (applied torque off the commanded one, or measured pose off the
-true one), ``lab-<scenario>.png`` compares it with the ideal run of the same curve. And
+true one), ``<scenario>-lab.png`` compares it with the ideal run of the same curve. And
 ``summary.png``, the one picture the README opens with. ``plot_study`` draws a sweep study.
 
 Every sample is drawn: matplotlib plots each point, so peaks and chattering show as they are.
@@ -238,7 +238,7 @@ def _true_error(r: Run) -> Optional[np.ndarray]:
 
 
 def fig_lab(lab: Sequence[Run], ideal: Dict[str, Run], out: Path, title: str) -> Path:
-    fig, axes = plt.subplots(2, len(lab), figsize=(5.2 * len(lab), 6.6), layout="constrained", squeeze=False)
+    fig, axes = plt.subplots(2, len(lab), figsize=(max(7.5, 5.2 * len(lab)), 6.6), layout="constrained", squeeze=False)
     for col, r in enumerate(lab):
         ax = axes[0, col]
         base = ideal.get(r.controller)
@@ -297,8 +297,8 @@ def _same_curve(a: Optional[np.ndarray], b: Optional[np.ndarray]) -> bool:
 
 def write_figures(runs_dir: Path, out: Optional[Path] = None) -> Dict[str, Path]:
     """Every figure the runs of ``runs_dir`` allow, into ``out`` (default runs_dir/figures):
-    {figure key: PNG path}. Keys: ``<scenario>-path``, ``-errors``, ``-torques``, ``-observer``,
-    ``lab-<scenario>``, ``summary``."""
+    {figure key: PNG path}. Keys: ``<scenario>-path``, ``-errors``, ``-torques``, ``-observer``
+    (paper scenarios), ``<scenario>-lab`` (a scenario run under lab conditions), ``summary``."""
     runs = load_runs(runs_dir)
     out = Path(out) if out is not None else Path(runs_dir) / "figures"
     made: Dict[str, Path] = {}
@@ -331,7 +331,7 @@ def write_figures(runs_dir: Path, out: Optional[Path] = None) -> Dict[str, Path]
                         if c2 not in ideal or sc2 in PAPER:
                             ideal[c2] = r2
             effects = sorted({e for r in lab for e in r.lab_effects()})
-            made[f"lab-{sc}"] = fig_lab(lab, ideal, out / f"lab-{sc}.png",
+            made[f"{sc}-lab"] = fig_lab(lab, ideal, out / f"{sc}-lab.png",
                                         f"{sc}: lab conditions ({', '.join(effects)}) against the ideal plant")
     summary = fig_summary(runs, out / "summary.png")
     if summary is not None:
@@ -340,45 +340,62 @@ def write_figures(runs_dir: Path, out: Optional[Path] = None) -> Dict[str, Path]
 
 
 # --- sweeps -----------------------------------------------------------------------------------
+def study_levels(rows: Sequence[dict], factor: str, controller: str, metric: str = "max_error_after_10s_m",
+                 max_levels: int = 12):
+    """(levels, median, 5th and 95th percentile) of ``metric`` over the ok cases of ``controller``
+    at each value of ``factor``; None when the factor takes more than ``max_levels`` values
+    (a random factor: each case its own value)."""
+    pts = [(r[factor], r[metric]) for r in rows if r.get("controller") == controller and r.get("status") == "ok"
+           and r.get(factor) is not None and r.get(metric) is not None]
+    if not pts:
+        return None
+    x, y = np.array(pts, dtype=float).T
+    levels = np.unique(x)
+    if len(levels) > max_levels:
+        return None
+    return (levels, np.array([np.median(y[x == v]) for v in levels]),
+            np.array([np.percentile(y[x == v], 5) for v in levels]),
+            np.array([np.percentile(y[x == v], 95) for v in levels]))
+
+
 def plot_study(rows: Sequence[dict], factors: Sequence[str], controllers: Sequence[str], out_png: Path,
                metric: str = "max_error_after_10s_m", label: str = "max |e| at M, t >= 10 s (m)") -> Path:
     """A sweep study as one panel per factor: ``metric`` of every ok case against the factor's
-    value, per controller; a factor with few values also gets the median and the 5-95 % band.
+    value, per controller; a factor with few values (a grid factor) also gets the median and
+    the 5-95 % band of each value. Returns ``out_png``.
 
     ``rows``: the study's result rows (dicts with the factor columns, ``controller``,
     ``status`` and the metrics, as ``cosim.sweep.read_results`` gives them).
     """
+    from controller import registry
     if not factors:
         raise ValueError("a study plot needs at least one factor")
     ok = [r for r in rows if r.get("status") == "ok" and r.get(metric) is not None]
-    failed = len(rows) - len([r for r in rows if r.get("status") == "ok"])
+    failed = sum(1 for r in rows if r.get("status") != "ok")
     fig, axes = plt.subplots(1, len(factors), figsize=(4.8 * len(factors), 4.0), layout="constrained",
                              squeeze=False)
     values = np.array([r[metric] for r in ok], dtype=float)
-    log = len(values) and np.all(values > 0) and values.max() / values.min() > 20
+    log = len(values) > 0 and bool(np.all(values > 0)) and values.max() / values.min() > 20
     for ax, factor in zip(axes[0], factors):
         for i, c in enumerate(controllers):
-            fam = FAMILIES[family_of(c, default=i)]
+            color = _rgb(FAMILIES[family_of(c, default=i)][0])
+            name = registry.get(c).title if c in registry.names() else c
             pts = [(r[factor], r[metric]) for r in ok if r.get("controller") == c and r.get(factor) is not None]
             if not pts:
                 continue
             x, y = np.array(pts, dtype=float).T
-            from controller import registry
-            name = registry.get(c).title if c in registry.names() else c
-            levels = np.unique(x)
-            ax.scatter(x, y, s=14, color=_rgb(fam[0]), alpha=0.55, label=f"{name}, cases", edgecolors="none")
-            if len(levels) <= 12:
-                med = [np.median(y[x == v]) for v in levels]
-                lo = [np.percentile(y[x == v], 5) for v in levels]
-                hi = [np.percentile(y[x == v], 95) for v in levels]
-                ax.plot(levels, med, color=_rgb(fam[0]), lw=1.6, marker="o", ms=4, label=f"{name}, median")
-                ax.fill_between(levels, lo, hi, color=_rgb(fam[0]), alpha=0.15, lw=0)
+            ax.scatter(x, y, s=14, color=color, alpha=0.55, label=f"{name}, cases", edgecolors="none")
+            lv = study_levels(rows, factor, c, metric)
+            if lv is not None:
+                levels, med, lo, hi = lv
+                ax.plot(levels, med, color=color, lw=1.6, marker="o", ms=4, label=f"{name}, median")
+                ax.fill_between(levels, lo, hi, color=color, alpha=0.15, lw=0, label=f"{name}, 5-95 %")
         if log:
             ax.set_yscale("log")
         ax.set_title(f"against {factor}", fontsize=10)
         _style(ax, factor, label)
     note = f" ({failed} failed case{'s' if failed != 1 else ''} left out)" if failed else ""
-    fig.suptitle(f"{label} of {len(ok)} cases{note}")
+    fig.suptitle(f"{label}, {len(ok)} cases{note}")
     return _save(fig, Path(out_png))
 
 

@@ -2,12 +2,16 @@
 
   python cosim/reproduction.py runs/latest/metrics.json [--fine runs/fine/metrics.json] [--out docs/reproduction.md]
 
-``--fine`` adds the figures of a run at a finer step (e.g. ``--step 1e-4``).
+``--fine`` adds the numbers of a run at a finer step (e.g. ``--step 1e-4``). The paper's figures,
+drawn from the recordings beside metrics.json by cosim/figures.py, go into ``--figures``
+(default: ``images/`` beside the document) and are embedded with the claims they show;
+``--no-figures`` leaves them out.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
@@ -50,7 +54,65 @@ def _fmt(v: Optional[float]) -> str:
     return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
 
 
-def render(rows: List[Dict], fine: Optional[List[Dict]] = None, source: str = "") -> str:
+# (figure key suffix, what the paper shows there, the claims it supports: (label, metric key, unit))
+FIGURE_TEXT = (
+    ("path", "Figure {a}: the paths against the reference.",
+     (("max |e| at M for t >= 10 s", "max_error_after_10s_m", "m"), ("settles to 5 cm at", "settle_time_5cm_s", "s"))),
+    ("errors", "Figure {b}(a): the tracking errors in x and y, and the same from t = 10 s on.",
+     (("max |e_x| for t >= 2 s", "max_ex_after_2s_m", "m"),)),
+    ("torques", "Figure {b}(b): the wheel torques over the run, when the slips start at 2 s, and over 0.1 s "
+                "of steady state, where the chattering shows.",
+     (("peak torque 2-4 s", "peak_torque_2_to_4s_Nm", "N.m"), ("torque ripple RMS t >= 4 s",
+                                                               "torque_ripple_rms_after_4s_Nm", "N.m"))),
+    ("observer", "Not a figure of the paper: the ASMC's disturbance observer (16), its estimate xi2 against "
+                 "the true D1 = -lambda x1, and the estimation error.", ()),
+)
+PAPER_FIGURES = (("paper-circle", "Case 1: the circle", "2", "3"), ("paper-trifolium", "Case 2: the trifolium", "4", "5"))
+
+
+def _measured(idx, sc: str, claims) -> str:
+    parts = []
+    for label, key, unit in claims:
+        cells = [f"{ctrl.upper()} {_fmt(idx[(sc, ctrl)].get(key))} {unit}" for ctrl in ("asmc", "dosm")
+                 if (sc, ctrl) in idx]
+        if cells:
+            parts.append(f"{label}: {', '.join(cells)}")
+    return ("Measured: " + "; ".join(parts) + ".") if parts else ""
+
+
+def render_figures(rows: List[Dict], figures: Dict[str, str]) -> List[str]:
+    """Markdown sections embedding ``figures`` ({key: path relative to the document})."""
+    if not figures:
+        return []
+    idx = _index(rows)
+    out = ["## The paper's figures, redrawn", "",
+           "Drawn by `python cosim/figures.py` from the recordings beside the metrics (every sample; "
+           "ASMC blue, DOSM orange, the reference dashed grey).", ""]
+    if "summary" in figures:
+        out += [f"![ASMC against DOSM: paths, tracking error, torque]({figures['summary']})", ""]
+    for sc, title, fa, fb in PAPER_FIGURES:
+        keys = [k for k, _, _ in FIGURE_TEXT if f"{sc}-{k}" in figures]
+        if not keys:
+            continue
+        out += [f"### {title}", ""]
+        for key, text, claims in FIGURE_TEXT:
+            if f"{sc}-{key}" not in figures:
+                continue
+            out += [f"![{sc} {key}]({figures[f'{sc}-{key}']})", "",
+                    " ".join(x for x in (text.format(a=fa, b=fb), _measured(idx, sc, claims)) if x), ""]
+    for key in sorted(k for k in figures if k.endswith("-lab")):
+        sc = key[:-len("-lab")]
+        out += [f"### Lab conditions: {sc}", "",
+                f"![{sc} under lab conditions]({figures[key]})", "",
+                " ".join(x for x in ("Tracking error and torque under the lab conditions, against the ideal "
+                                     "run of the same curve where there is one.",
+                                     _measured(idx, sc, (("max |e| at M for t >= 10 s",
+                                                          "max_error_after_10s_m", "m"),))) if x), ""]
+    return out
+
+
+def render(rows: List[Dict], fine: Optional[List[Dict]] = None, source: str = "",
+           figures: Optional[Dict[str, str]] = None) -> str:
     idx = _index(rows)
     fidx = _index(fine) if fine else {}
     step = rows[0]["step_s"] if rows else None
@@ -83,6 +145,7 @@ def render(rows: List[Dict], fine: Optional[List[Dict]] = None, source: str = ""
                        f"ASMC {_fmt(a.get('max_error_after_10s_m'))} m, DOSM {_fmt(d.get('max_error_after_10s_m'))} m.")
     out += ["", "The ordering the paper reports holds: the ASMC is far more accurate and smoother than "
             "the cascade SMC. What does not hold is said in the last column.", ""]
+    out += render_figures(rows, figures or {})
     return "\n".join(out)
 
 
@@ -91,6 +154,8 @@ def main(argv=None) -> int:
     ap.add_argument("metrics", type=Path)
     ap.add_argument("--fine", type=Path)
     ap.add_argument("--out", type=Path, default=Path("docs/reproduction.md"))
+    ap.add_argument("--figures", type=Path, help="folder for the figures (default: images/ beside --out)")
+    ap.add_argument("--no-figures", action="store_true", help="the claims only, no figures")
     args = ap.parse_args(argv)
     try:
         rows = json.loads(args.metrics.read_text())
@@ -98,7 +163,18 @@ def main(argv=None) -> int:
     except (OSError, json.JSONDecodeError) as exc:
         print(f"error: cannot read metrics: {exc}", file=sys.stderr)
         return 2
-    args.out.write_text(render(rows, fine, str(args.metrics)))
+    figures: Dict[str, str] = {}
+    if not args.no_figures:
+        from cosim.figures import FigureError, write_figures
+        folder = args.figures or args.out.parent / "images"
+        try:
+            made = write_figures(args.metrics.parent, folder)
+        except FigureError as exc:
+            print(f"error: {exc} (or pass --no-figures)", file=sys.stderr)
+            return 2
+        figures = {k: Path(os.path.relpath(p, args.out.parent)).as_posix() for k, p in made.items()}
+        print(f"wrote {len(made)} figures into {folder}")
+    args.out.write_text(render(rows, fine, str(args.metrics), figures))
     print(f"wrote {args.out}")
     return 0
 
