@@ -9,11 +9,14 @@ What a recording holds (``<p>`` = "" for one run, the controller's name in a com
   signals, where an entity per signal group repeated both: the files are smaller, and they
   are written as a few large chunks, which the viewer loads many times faster than the
   hundreds of small ones it got before.
-- ``<p>/world`` (static y mirror), ``<p>/world/robot`` (Transform3D per sample; the true pose
-  when ``x_true``, ``y_true``, ``theta_true`` exist, else the measured one), its chassis drawn
-  once below it, ``<p>/world/trail`` (the path, one LineStrips2D segment per TRAIL_SEGMENT
-  samples), ``<p>/world/target`` (the reference point x_Z, y_Z per sample; once, at
-  ``/world/target``, in a comparison), and static ``world/reference`` and ``world/grid``.
+- ``<p>/world``: the drawing of the plane. A static y mirror; ``<p>/world/robot``, a Transform3D
+  (the true pose when ``x_true``, ``y_true``, ``theta_true`` exist, else the measured one) with
+  the chassis drawn once below it; ``<p>/world/trail``, the path as LineStrips2D segments of
+  TRAIL_SEGMENT samples, every sample in them; ``<p>/world/target``, the reference point (once,
+  at ``/world/target``, in a comparison); static ``world/reference`` and ``world/grid``. The
+  robot and the target move at the end of each trail segment (every 20 ms at a 1 ms step):
+  a Transform3D per sample made the viewer's loading several seconds slower for no visible
+  difference, and the samples themselves are all in ``<p>/signals``.
 
 The default blueprint opens on an overview (the plane and the plots that tell how a run
 went), with the other signals on further tabs. Every series aggregates by min/max, so no peak
@@ -40,7 +43,7 @@ APP_ID = "wmr_asmc_cosim"
 TIMELINE = "sim_time"
 SIGNALS_COMPONENT = "Signals:values"   # archetype "Signals", component "values"
 STEADY_FROM_S = 10.0    # start of the steady-state plots: the metrics' "t >= 10 s"
-TRAIL_SEGMENT = 20      # samples per trail segment: the trail lags the robot by at most this
+TRAIL_SEGMENT = 20      # samples per trail segment; the robot and target move once a segment
 CHUNK_ROWS = 1 << 16    # rows buffered before a write; the viewer loads few large chunks fastest
 
 
@@ -78,6 +81,10 @@ def _title_of(controller: Optional[str], fallback: str) -> str:
 
 
 # --- signals and plots ------------------------------------------------------------------------
+# Signals that two runs of one scenario share by construction (the reference point, the
+# prescribed disturbance (27) and slips (28)): a comparison plots them once when they are equal.
+SHARED = ("x_Z", "y_Z", "tau_d_R", "tau_d_L", "gamma_dot_R", "gamma_dot_L", "eta_dot")
+
 # Derived signals: name -> (the recorded signals it needs, how).
 DERIVED = {
     "e_norm": (("e_x", "e_y"), np.hypot),
@@ -138,8 +145,8 @@ PLOTS: Dict[str, Plot] = {
     "sliding": Plot("ASMC sliding variable s, eq (19)", "m/s2", (("s_1", "s x"), ("s_2", "s y"))),
     "tau2": Plot("ASMC adaptive term tau2, eq (22)", "m/s2", (("tau2_1", "tau2 x"), ("tau2_2", "tau2 y"))),
     "wheel_sliding": Plot("DOSM wheel-speed sliding variable s_v", "rad/s", (("s_v_R", "right"), ("s_v_L", "left"))),
-    "position_x": Plot("position x of M", "m", (("x", "measured"), ("x_true", "true"))),
-    "position_y": Plot("position y of M", "m", (("y", "measured"), ("y_true", "true"))),
+    "position_x": Plot("position x of M", "m", (("x", "measured"), ("x_true", "true"), ("x_Z", "reference"))),
+    "position_y": Plot("position y of M", "m", (("y", "measured"), ("y_true", "true"), ("y_Z", "reference"))),
     "heading": Plot("heading theta, unwrapped", "rad", (("theta", "measured"), ("theta_true", "true"))),
 }
 STEADY = "@steady"   # suffix of a plot key: the same plot from STEADY_FROM_S on
@@ -172,7 +179,7 @@ def recorded_fields(signal_names: Sequence[str]) -> Tuple[str, ...]:
     """The struct fields recorded for a run with these signals (derived ones included)."""
     have = set(signal_names)
     have |= {d for d, (need, _) in DERIVED.items() if set(need) <= have}
-    return tuple(s for s in plot_signals() if s in have and s not in ("x_Z", "y_Z"))
+    return tuple(s for s in plot_signals() if s in have)
 
 
 @dataclass(frozen=True)
@@ -203,25 +210,37 @@ def _series(field: str, label: str, color) -> rr.blueprint.visualizers.Visualize
                           aggregation_policy="MinMax").visualizer(mappings=[mapping])
 
 
-def _plot_view(key: str, runs: Sequence[_Run], compare: bool) -> Optional[rrb.TimeSeriesView]:
+def _plot_view(key: str, runs: Sequence[_Run], compare: bool,
+               shared: frozenset = frozenset()) -> Optional[rrb.TimeSeriesView]:
+    """The view of plot ``key`` (``<plot>@steady``: from STEADY_FROM_S on) over ``runs``.
+
+    In a comparison a ``shared`` signal (the same in every run, as the reference point or the
+    prescribed disturbances) is shown once, from the first run holding it, in neutral colours.
+    """
     base, steady = key.split("@")[0], key.endswith(STEADY)
     plot = PLOTS[base]
-    overrides = {}
-    # Later visualizers draw on top: the first run (the ASMC in the paper's pair) goes last, so
-    # that the other's chattering band does not hide it.
-    for run in reversed(runs):
-        present = [(s, lab) for s, lab in plot.series if s in run.fields]
-        if present:
-            fam = FAMILIES[run.family]
-            overrides[f"{run.root}/signals"] = [
-                _series(s, f"{run.label} {lab}" if compare else lab, fam[i % len(fam)])
-                for i, (s, lab) in enumerate(present)]
+    overrides: Dict[str, list] = {}
+    shown = set()
+    both = "both" if len(runs) == 2 else "all runs"
+    for run in runs:
+        fam, series = FAMILIES[run.family], []
+        own = [(s, lab) for s, lab in plot.series if s in run.fields and s not in shared]
+        for i, (s, lab) in enumerate(own):
+            series.append(_series(s, f"{run.label} {lab}" if compare else lab, fam[i % len(fam)]))
+        common = [(s, lab) for s, lab in plot.series if s in run.fields and s in shared and s not in shown]
+        for i, (s, lab) in enumerate(common):
+            color = GREY if s in ("x_Z", "y_Z") else FAMILIES[2][i % 4]
+            series.append(_series(s, lab if s in ("x_Z", "y_Z") else f"{lab} ({both})", color))
+            shown.add(s)
+        if series:
+            overrides[f"{run.root}/signals"] = series
     if not overrides:
         return None
     kw = {}
     if steady:
         kw["time_ranges"] = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.absolute(seconds=STEADY_FROM_S),
                                                  end=rrb.TimeRangeBoundary.infinite())
+    # (the viewer draws the series in entity-path order, whatever the order here)
     return rrb.TimeSeriesView(origin="/", name=plot.title(STEADY_FROM_S if steady else None),
                               contents=list(overrides), overrides=overrides,
                               plot_legend=rrb.PlotLegend(corner="RightTop"), **kw)
@@ -246,10 +265,11 @@ def _plane_view(runs: Sequence[_Run]) -> rrb.Spatial2DView:
         overrides={f"{r}/world/trail": _trail_range() for r in roots})
 
 
-def _blueprint(runs: Sequence[_Run], compare: bool, title: str = "") -> rrb.Blueprint:
+def _blueprint(runs: Sequence[_Run], compare: bool, title: str = "",
+               shared: frozenset = frozenset()) -> rrb.Blueprint:
     tabs = []
     for i, (name, keys) in enumerate(COMPARE_TABS if compare else SINGLE_TABS):
-        views = [v for v in (_plot_view(k, runs, compare) for k in keys) if v is not None]
+        views = [v for v in (_plot_view(k, runs, compare, shared) for k in keys) if v is not None]
         if i == 0:
             views = views[:OVERVIEW_PLOTS]
             plots = rrb.Grid(*views, grid_columns=2) if views else None
@@ -263,18 +283,25 @@ def _blueprint(runs: Sequence[_Run], compare: bool, title: str = "") -> rrb.Blue
 
 
 # --- the plane ----------------------------------------------------------------------------------
+def _static(rec: rr.RecordingStream, path: str, archetype) -> None:
+    # log() goes through a batching thread whose chunks' order depends on timing; flushing
+    # after each static keeps the files of two equal runs equal (`rerun rrd compare`).
+    rec.log(path, archetype, static=True)
+    rec.flush()
+
+
 def _log_world_frame(rec: rr.RecordingStream, world: str) -> None:
     # Spatial2DView draws y downwards (image convention); mirror y so the plane reads with
     # y up and a positive theta turns the robot anticlockwise on screen.
-    rec.log(world, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    _static(rec, world, rr.Transform3D(scale=[1.0, -1.0, 1.0]))
 
 
 def _log_reference(rec: rr.RecordingStream, world: str, reference_xy) -> None:
     xy = np.asarray(reference_xy, dtype=np.float64).reshape(-1, 2)
     # Above the trails, so that laps of the robots never hide it.
-    rec.log(f"{world}/reference", rr.LineStrips2D([xy], radii=rr.Radius.ui_points(0.75), colors=[GREY],
+    _static(rec, f"{world}/reference", rr.LineStrips2D([xy], radii=rr.Radius.ui_points(0.75), colors=[GREY],
                                                   labels=["reference"], show_labels=False,
-                                                  draw_order=30.0), static=True)
+                                                  draw_order=30.0))
 
 
 def _log_grid(rec: rr.RecordingStream, world: str, lo: np.ndarray, hi: np.ndarray, step: float = 1.0) -> None:
@@ -284,46 +311,41 @@ def _log_grid(rec: rr.RecordingStream, world: str, lo: np.ndarray, hi: np.ndarra
     xs = np.arange(x0, x1 + step / 2, step)
     ys = np.arange(y0, y1 + step / 2, step)
     lines = [[[x, y0], [x, y1]] for x in xs] + [[[x0, y], [x1, y]] for y in ys]
-    rec.log(f"{world}/grid/lines", rr.LineStrips2D(lines, radii=rr.Radius.ui_points(0.5), colors=[GRID],
-                                                   draw_order=0.0), static=True)
+    _static(rec, f"{world}/grid/lines", rr.LineStrips2D(lines, radii=rr.Radius.ui_points(0.5), colors=[GRID],
+                                                   draw_order=0.0))
     # Tick values just outside the bottom and left edges, the axis names just inside.
     pos = [[x, y0 - 0.3 * step] for x in xs] + [[x0 - 0.35 * step, y] for y in ys]
     labels = [f"{x:g}" for x in xs] + [f"{y:g}" for y in ys]
     pos += [[x1 - 0.5 * step, y0 + 0.3 * step], [x0 + 0.5 * step, y1 - 0.3 * step]]
     labels += ["x (m)", "y (m)"]
-    rec.log(f"{world}/grid/labels", rr.Points2D(pos, radii=rr.Radius.ui_points(0.0), colors=[GREY],
-                                                labels=labels, show_labels=True, draw_order=1.0), static=True)
+    _static(rec, f"{world}/grid/labels", rr.Points2D(pos, radii=rr.Radius.ui_points(0.0), colors=[GREY],
+                                                labels=labels, show_labels=True, draw_order=1.0))
 
 
-def _log_robot(rec: rr.RecordingStream, world: str, robot: Dict, family: int, label: str,
-               target: bool = True) -> None:
+def _log_robot(rec: rr.RecordingStream, world: str, robot: Dict, family: int, label: str) -> None:
     b, r, a = float(robot["b"]), float(robot["r"]), float(robot["a"])
     color, wheel = FAMILIES[family][0], FAMILIES[family][2]
     # Drawn in the robot frame (x forward, y to the left, origin at M); world/robot moves it.
-    rec.log(f"{world}/robot/body", rr.Boxes2D(mins=[[-0.1, -0.8 * b]], sizes=[[a + 0.25, 1.6 * b]],
-                                              colors=[color], draw_order=40.0), static=True)
-    # A point with the controller's name beside the robot (Boxes2D labels ignore the transform),
-    # on its right for even families and its left for odd ones, so that two names never overlap.
-    side = -1.0 if family % 2 == 0 else 1.0
-    rec.log(f"{world}/robot/label", rr.Points2D([[0.0, side * (1.2 * b + 0.3)]], radii=rr.Radius.ui_points(0.0),
-                                                colors=[color], labels=[label], show_labels=True,
-                                                draw_order=43.0), static=True)
-    rec.log(f"{world}/robot/wheels", rr.Boxes2D(centers=[[0.0, b], [0.0, -b]], half_sizes=[[r, 0.03], [r, 0.03]],
-                                                colors=[wheel], draw_order=41.0), static=True)
-    rec.log(f"{world}/robot/heading", rr.Arrows2D(origins=[[0.0, 0.0]], vectors=[[a + 0.3, 0.0]],
-                                                  colors=[color], draw_order=42.0), static=True)
+    _static(rec, f"{world}/robot/body", rr.Boxes2D(mins=[[-0.1, -0.8 * b]], sizes=[[a + 0.25, 1.6 * b]],
+                                              colors=[color], draw_order=40.0))
+    # The controller's name on a point behind the robot for even families, ahead of it for odd
+    # ones, so that two names never overlap (Boxes2D labels ignore the transform).
+    at = [-0.65, 0.0] if family % 2 == 0 else [a + 0.75, 0.0]
+    _static(rec, f"{world}/robot/label", rr.Points2D([at], radii=rr.Radius.ui_points(0.0), colors=[color],
+                                                     labels=[label], show_labels=True, draw_order=43.0))
+    _static(rec, f"{world}/robot/wheels", rr.Boxes2D(centers=[[0.0, b], [0.0, -b]], half_sizes=[[r, 0.03], [r, 0.03]],
+                                                colors=[wheel], draw_order=41.0))
+    _static(rec, f"{world}/robot/heading", rr.Arrows2D(origins=[[0.0, 0.0]], vectors=[[a + 0.3, 0.0]],
+                                                  colors=[color], draw_order=42.0))
     # The trail is logged in segments of a few samples, each at its last sample's time; with the
     # view's all-history range it is drawn up to the cursor at O(1) cost a sample.
-    rec.log(f"{world}/trail", rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(1.0),
-                                                          colors=[color + (200,)], draw_order=20.0),
-            static=True)
-    if target:
-        _log_target_style(rec, world)
+    _static(rec, f"{world}/trail", rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(1.0),
+                                                          colors=[color + (200,)], draw_order=20.0))
 
 
-def _log_target_style(rec: rr.RecordingStream, world: str) -> None:
-    rec.log(f"{world}/target", rr.Points2D.from_fields(radii=rr.Radius.ui_points(3.5), colors=[GREY],
-                                                       draw_order=35.0), static=True)
+def _log_target_style(rec: rr.RecordingStream, path: str) -> None:
+    _static(rec, path, rr.Points2D.from_fields(radii=rr.Radius.ui_points(3.5), colors=[GREY],
+                                                       draw_order=35.0))
 
 
 class RunRecorder:
@@ -339,7 +361,7 @@ class RunRecorder:
                  prefix: str = "", title: str = "", blueprint: bool = True,
                  rec: "rr.RecordingStream | None" = None, connect: Optional[str] = None,
                  controller: Optional[str] = None, family: Optional[int] = None,
-                 target: bool = True, grid: bool = True, chunk_rows: Optional[int] = None):
+                 target: Optional[str] = "", grid: bool = True, chunk_rows: Optional[int] = None):
         self.signal_names = tuple(signal_names)
         if len(set(self.signal_names)) != len(self.signal_names):
             raise ValueError("duplicate signal names")
@@ -354,7 +376,9 @@ class RunRecorder:
         self._pose = [idx[n] for n in pose] if set(pose) <= idx.keys() else None
         xy = pose[:2]
         self._xy = [idx[n] for n in xy] if set(xy) <= idx.keys() else None
-        self._ref = [idx["x_Z"], idx["y_Z"]] if target and {"x_Z", "y_Z"} <= idx.keys() else None
+        # the moving reference point: at <root>/world/target, at ``target`` if given, none if None
+        self._ref = [idx["x_Z"], idx["y_Z"]] if target is not None and {"x_Z", "y_Z"} <= idx.keys() else None
+        self._target_path = target or f"{self._root}/world/target"
         self._chunk_rows = (0 if connect else CHUNK_ROWS) if chunk_rows is None else int(chunk_rows)
         self._buf_t: List[np.ndarray] = []
         self._buf_v: List[np.ndarray] = []
@@ -389,11 +413,9 @@ class RunRecorder:
         _log_world_frame(rec, w)
         if reference_xy is not None:
             _log_reference(rec, w, reference_xy)
-        _log_robot(rec, w, {**robot_geometry(), **(robot or {})}, self.family, self.label,
-                   target=self._ref is not None)
-        # log() goes through a batching thread, send_columns() does not: flush so that the
-        # static chunks always precede the data and two equal runs give equal files
-        rec.flush()
+        _log_robot(rec, w, {**robot_geometry(), **(robot or {})}, self.family, self.label)
+        if self._ref is not None:
+            _log_target_style(rec, self._target_path)
 
     def log_block(self, times_s: np.ndarray, values: np.ndarray) -> None:
         """Log rows ``values[i]`` (shape (n, k), SI) at ``times_s[i]`` (s), one sample per row."""
@@ -431,25 +453,28 @@ class RunRecorder:
                                                 names=list(self.fields))
             rec.send_columns(f"{self._root}/signals", index,
                              rr.DynamicArchetype.columns(archetype="Signals", components={"values": values}))
+        # the drawing: segments of the trail, and the robot and the target at their ends
+        # (a write ends with a shorter segment if need be; the line stays continuous)
+        ends = np.arange(TRAIL_SEGMENT - 1, len(t), TRAIL_SEGMENT)
+        if len(ends) == 0 or ends[-1] != len(t) - 1:
+            ends = np.append(ends, len(t) - 1)
+        at = [rr.TimeColumn(TIMELINE, duration=_ns(t[ends]))]
         if self._pose is not None:
-            x, y, th = v[:, self._pose].T
+            x, y, th = v[ends][:, self._pose].T
             zero = np.zeros_like(x)
-            rec.send_columns(f"{w}/robot", index, rr.Transform3D.columns(
+            rec.send_columns(f"{w}/robot", at, rr.Transform3D.columns(
                 translation=np.column_stack([x, y, zero]),
                 quaternion=np.column_stack([zero, zero, np.sin(th / 2), np.cos(th / 2)])))
         if self._xy is not None:
             xy = v[:, self._xy]
             self._lo, self._hi = np.minimum(self._lo, xy.min(0)), np.maximum(self._hi, xy.max(0))
-            self._log_trail(t, xy)
+            self._log_trail(t, xy, ends)
         if self._ref is not None:
-            rec.send_columns(f"{w}/target", index, rr.Points2D.columns(positions=v[:, self._ref]))
+            rec.send_columns(self._target_path, at, rr.Points2D.columns(positions=v[ends][:, self._ref]))
 
-    def _log_trail(self, t: np.ndarray, xy: np.ndarray) -> None:
+    def _log_trail(self, t: np.ndarray, xy: np.ndarray, ends: np.ndarray) -> None:
         pts = xy if self._trail_last is None else np.vstack([self._trail_last, xy])
         off = 0 if self._trail_last is None else 1            # pts[off + i] is the sample at t[i]
-        ends = np.arange(TRAIL_SEGMENT - 1, len(t), TRAIL_SEGMENT)
-        if len(ends) == 0 or ends[-1] != len(t) - 1:
-            ends = np.append(ends, len(t) - 1)
         starts = np.concatenate([[0], ends[:-1] + off])       # each segment starts at the last end
         strips = [pts[s:e + off + 1] for s, e in zip(starts, ends)]
         self._trail_last = xy[-1:].copy()
@@ -464,7 +489,7 @@ class RunRecorder:
         try:
             self._write()
             if self._grid and np.all(np.isfinite(self._lo)):
-                _log_grid(self.rec, self._root + "/world", self._lo - 0.5, self._hi + 0.5)
+                _log_grid(self.rec, self._root + "/world", self._lo - 1.0, self._hi + 1.0)
                 self.rec.flush()
         finally:
             if self._owns_rec:
@@ -494,7 +519,11 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
         names = [k for k in run if k != "time"]
         plan.append(_Run(_root(name), _title_of(name, name.upper()), family_of(name, default=i),
                          recorded_fields(names)))
-    rec.save(Path(path), default_blueprint=_blueprint(plan, compare=True))
+    shared = frozenset(
+        s for s in SHARED
+        if all(s in run for run in runs.values()) and len({len(run[s]) for run in runs.values()}) == 1
+        and all(np.array_equal(run[s], next(iter(runs.values()))[s]) for run in runs.values()))
+    rec.save(Path(path), default_blueprint=_blueprint(plan, compare=True, shared=shared))
     try:
         _log_world_frame(rec, "/world")
         if reference_xy is not None:
@@ -503,8 +532,7 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
         if reference_xy is not None:
             ref = np.asarray(reference_xy, dtype=np.float64).reshape(-1, 2)
             lo, hi = ref.min(0), ref.max(0)
-        target_done = False
-        for (name, run), p in zip(runs.items(), plan):
+        for i, ((name, run), p) in enumerate(zip(runs.items(), plan)):
             names = [k for k in run if k != "time"]
             t = np.asarray(run["time"], dtype=np.float64)
             values = np.column_stack([np.asarray(run[n], dtype=np.float64) for n in names]) \
@@ -512,17 +540,14 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
             style = {**robot_geometry(robot), "label": p.label}
             with RunRecorder(None, recording_id=recording_id, signal_names=names, robot=style,
                              prefix=name, blueprint=False, rec=rec, family=p.family, grid=False,
-                             target=False, chunk_rows=block) as rr_run:
-                rr_run.log_block(t, values)
+                             # the reference point is the same in every run: drawn once
+                             target="/world/target" if i == 0 else None, chunk_rows=block) as rr_run:
+                step = rr_run._chunk_rows or max(len(t), 1)
+                for k in range(0, len(t), step):
+                    rr_run.log_block(t[k:k + step], values[k:k + step])
                 lo, hi = np.minimum(lo, rr_run._lo), np.maximum(hi, rr_run._hi)
-            if not target_done and {"x_Z", "y_Z"} <= set(names):
-                # the reference point is the same for every run: logged once
-                rec.send_columns("/world/target", [rr.TimeColumn(TIMELINE, duration=_ns(t))],
-                                 rr.Points2D.columns(positions=np.column_stack([run["x_Z"], run["y_Z"]])))
-                target_done = True
-        _log_target_style(rec, "/world")
         if np.all(np.isfinite(lo)):
-            _log_grid(rec, "/world", lo - 0.5, hi + 0.5)
+            _log_grid(rec, "/world", lo - 1.0, hi + 1.0)
         rec.flush()
     finally:
         rec.disconnect()

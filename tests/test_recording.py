@@ -161,9 +161,10 @@ def test_asmc_run_round_trip(tmp_path):
     path = tmp_path / "run.rrd"
     t, v = write(path, ASMC_NAMES, title="ASMC test")
     col = {k: i for i, k in enumerate(ASMC_NAMES)}
-    # one struct entity for every signal; the plane's entities; a trail segment per 20 samples
-    assert entity_rows(path) == {"/signals": 1500, "/world/robot": 1500, "/world/target": 1500,
-                                 "/world/trail": 1500 // R.TRAIL_SEGMENT}
+    # one struct entity for every signal, every sample; the drawing once a trail segment
+    seg = 1500 // R.TRAIL_SEGMENT
+    assert entity_rows(path) == {"/signals": 1500, "/world/robot": seg, "/world/target": seg,
+                                 "/world/trail": seg}
     statics = {c.entity_path for c in chunks(path) if c.is_static}
     assert {"/world/reference", "/world/robot/body", "/world/robot/wheels", "/world/robot/heading",
             "/world/robot/label", "/world/grid/lines", "/world/grid/labels"} <= statics
@@ -211,9 +212,13 @@ def test_robot_transform_moves_the_drawing(tmp_path):
     path = tmp_path / "robot.rrd"
     t, v = write(path, ASMC_NAMES, title="paper-circle / asmc")
     col = {k: i for i, k in enumerate(ASMC_NAMES)}
-    _, tr = temporal(path, "/world/robot", "Transform3D:translation")
+    ns, tr = temporal(path, "/world/robot", "Transform3D:translation")
     _, q = temporal(path, "/world/robot", "Transform3D:quaternion")
     tr, q = np.array(tr)[:, 0], np.array(q)[:, 0]   # one transform per row, a list of one
+    # at the end of each trail segment, so that the robot sits at the end of its trail
+    ends = np.arange(R.TRAIL_SEGMENT - 1, len(t), R.TRAIL_SEGMENT)
+    np.testing.assert_array_equal(ns, np.round(t[ends] * 1e9).astype(np.int64))
+    v = v[ends]
     # Vec3D and Quaternion are float32 in rerun.
     np.testing.assert_allclose(tr[:, :2], v[:, [col["x"], col["y"]]], rtol=0, atol=1e-6)
     np.testing.assert_allclose(tr[:, 2], 0.0, atol=0)
@@ -317,7 +322,7 @@ def test_colours_are_legible_on_light_and_dark(tmp_path):
     path = tmp_path / "cmp.rrd"
     write_cmp(path)
     used = {rgba(s[3]) for x in views(path).values() for s in x["series"]}
-    assert used <= {c for fam in FAMILIES for c in fam}
+    assert used <= {c for fam in FAMILIES for c in fam} | {GREY}
 
 
 def write_cmp(path, n=1200, lab=False, **kw):
@@ -337,9 +342,9 @@ def test_comparison_file(tmp_path):
     assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1
     rows = entity_rows(path)
     for p in ("asmc", "dosm"):
-        assert rows[f"/{p}/signals"] == 1200 and rows[f"/{p}/world/robot"] == 1200
+        assert rows[f"/{p}/signals"] == 1200 and rows[f"/{p}/world/robot"] == 1200 // R.TRAIL_SEGMENT
         assert f"/{p}/world/target" not in rows
-    assert rows["/world/target"] == 1200   # the reference point, the same for both: once
+    assert rows["/world/target"] == 1200 // R.TRAIL_SEGMENT   # the reference point, the same for both: once
     _, tau = read_series(path, "dosm/signals/torque")
     np.testing.assert_array_equal(tau[:, 1], runs["dosm"]["tau_L"])
     _, dosm_cols = read_signals(path, prefix="dosm")
@@ -356,9 +361,31 @@ def test_comparison_file(tmp_path):
     assert [(e, f, n, rgba(c)) for e, f, n, c, _ in torques[0]["series"]] == [
         ("/asmc/signals", "tau_R", "ASMC commanded", FAMILIES[0][0]),
         ("/dosm/signals", "tau_R", "DOSM commanded", FAMILIES[1][0])]
+    # the reference point is the same in both runs: plotted once, grey; the slips differ here
+    (px,) = [x for x in w if x["name"] == "position x of M (m)"]
+    assert [(e, f, n, rgba(c)) for e, f, n, c, _ in px["series"] if f == "x_Z"] == [
+        ("/asmc/signals", "x_Z", "reference", GREY)]
+    (slip,) = [x for x in w if x["name"] == "slip velocity (m/s)"]
+    assert {s[0] for s in slip["series"]} == {"/asmc/signals", "/dosm/signals"}
     (sliding,) = [x for x in w if x["name"].startswith("DOSM wheel-speed sliding")]
     assert {s[0] for s in sliding["series"]} == {"/dosm/signals"}   # not mixed with the ASMC's s
     verify(path)
+
+
+def test_shared_disturbance_is_plotted_once(tmp_path):
+    path = tmp_path / "cmp.rrd"
+    runs = {}
+    for name, names in (("asmc", ASMC_NAMES), ("dosm", DOSM_NAMES)):
+        t, v = synthetic_run(names, n=600, seed=len(names))
+        runs[name] = {"time": t, **{k: v[:, i] for i, k in enumerate(names)}}
+    runs["dosm"]["tau_d_R"] = runs["asmc"]["tau_d_R"].copy()   # the prescribed disturbance (27)
+    runs["dosm"]["tau_d_L"] = runs["asmc"]["tau_d_L"].copy()
+    write_comparison(path, recording_id="cmp", runs=runs, reference_xy=reference())
+    (dist,) = [x for x in views(path).values() if x["name"] == "input torque disturbance tau_d (N.m)"]
+    assert [(e, n) for e, _, n, _, _ in dist["series"]] == [("/asmc/signals", "left (both)"),
+                                                           ("/asmc/signals", "right (both)")]
+    _, d = read_series(path, "dosm/signals/disturbance")   # the data of every run is still there
+    np.testing.assert_array_equal(d[:, 0], runs["dosm"]["tau_d_R"])
 
 
 def test_lab_signals_beside_their_counterparts(tmp_path):
@@ -371,11 +398,12 @@ def test_lab_signals_beside_their_counterparts(tmp_path):
     w = {x["name"]: x for x in views(path).values()}
     assert {s[2] for s in w["wheel torque (N.m)"]["series"]} == {
         "left", "left, applied", "right", "right, applied"}
-    assert {s[1] for s in w["position x of M (m)"]["series"]} == {"x", "x_true"}
+    assert {s[1] for s in w["position x of M (m)"]["series"]} == {"x", "x_true", "x_Z"}
     assert {s[1] for s in w["heading theta, unwrapped (rad)"]["series"]} == {"theta", "theta_true"}
     # the plane shows where the robot truly is
     _, tr = temporal(path, "/world/robot", "Transform3D:translation")
-    np.testing.assert_allclose(np.array(tr)[:, 0, :2], v[:, [col["x_true"], col["y_true"]]], atol=1e-6)
+    ends = np.arange(R.TRAIL_SEGMENT - 1, len(t), R.TRAIL_SEGMENT)
+    np.testing.assert_allclose(np.array(tr)[:, 0, :2], v[ends][:, [col["x_true"], col["y_true"]]], atol=1e-6)
     _, strips = temporal(path, "/world/trail", "LineStrips2D:strips")
     np.testing.assert_allclose(strips[0][0][0], v[0, [col["x_true"], col["y_true"]]], atol=1e-6)
     # without them, no such series
@@ -409,7 +437,7 @@ def test_only_some_signals(tmp_path):
     names = ["x", "y", "tau_L"]   # no theta: no transform, but a trail
     with RunRecorder(path, recording_id="few", signal_names=names, blueprint=False) as rec:
         rec.log_block(np.arange(10) * 0.01, np.arange(30.0).reshape(10, 3))
-    assert entity_rows(path) == {"/signals": 10, "/world/trail": 1}
+    assert entity_rows(path) == {"/signals": 10, "/world/trail": 1}   # one segment of 10 samples
     assert list(read_signals(path)[1]) == ["tau_L", "x", "y"]
     assert RrdReader(str(path)).blueprints() == []
     verify(path)
@@ -505,7 +533,7 @@ def test_viewer_moves_the_robot(tmp_path, monkeypatch):
     viewer = ViewerClient.spawn(headless=True, port=port, hide_welcome_screen=True)
     try:
         viewer.open(str(path))
-        k = 1234
+        k = 1239   # the end of a trail segment, where the robot's pose is logged
         viewer.set_time("sim_time", duration=np.timedelta64(int(round(t[k] * 1e9)), "ns"),
                         play_state="paused")
         edges = {}
