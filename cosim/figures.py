@@ -53,7 +53,6 @@ class Run:
     t: np.ndarray
     s: Dict[str, np.ndarray]
     reference: Optional[np.ndarray]
-    target: Optional[np.ndarray]      # (n, 2) reference point x_Z, y_Z per sample, m
 
     @property
     def z(self) -> float:
@@ -80,14 +79,12 @@ class Run:
 
 
 def _static_points(path: Path, entity: str, component: str) -> Optional[np.ndarray]:
+    """The first batch of a static component, e.g. the reference curve's points (m)."""
     from rerun.chunk import RrdReader
-    for c in RrdReader(str(path)).stream().filter(content=entity).to_chunks():
+    for c in RrdReader(str(path)).stream().filter(content=entity, is_static=True).to_chunks():
         batch = c.to_record_batch()
         if component in batch.schema.names:
-            value = batch.column(component).to_pylist()
-            if c.is_static:
-                return np.array(value[0][0], dtype=float)
-            return np.array([v[0] for v in value], dtype=float)
+            return np.array(batch.column(component).to_pylist()[0][0], dtype=float)
     return None
 
 
@@ -110,10 +107,8 @@ def load_runs(runs_dir: Path) -> Dict[Tuple[str, str], Run]:
         t, s = read_signals(rec)
         ctrl = r["controller"]
         title = registry.get(ctrl).title if ctrl in registry.names() else ctrl.upper()
-        target = _static_points(rec, "/world/target", "Points2D:positions")
         out[(r["scenario"], ctrl)] = Run(r["scenario"], ctrl, title, t, s,
-                                         _static_points(rec, "/world/reference", "LineStrips2D:strips"),
-                                         target if target is not None and len(target) == len(t) else None)
+                                         _static_points(rec, "/world/reference", "LineStrips2D:strips"))
     if not out:
         raise FigureError(f"no recording of {metrics} found in {runs_dir}")
     return out
@@ -162,7 +157,8 @@ def fig_path(runs: Sequence[Run], out: Path, title: str) -> Path:
         ax.plot(r.s["x"], r.s["y"], color=r.color, lw=1.1, label=r.title, zorder=r.z)
         ax.plot(r.s["x"][0], r.s["y"][0], "o", color=r.color, ms=5)
         sel = r.steady()
-        zoom.plot(r.s["x"][sel], r.s["y"][sel], color=r.color, lw=1.0, label=f"{r.title}, t >= {STEADY_FROM_S:g} s", zorder=r.z)
+        zoom.plot(r.s["x"][sel], r.s["y"][sel], color=r.color, lw=1.0, zorder=r.z,
+                  label=f"{r.title}, t >= {STEADY_FROM_S:g} s")
     ax.plot([], [], "o", color="0.35", ms=5, label="start")
     cx, cy, half = _steady_window(runs)
     zoom.set_xlim(cx - half, cx + half)
@@ -232,18 +228,21 @@ def fig_observer(run: Run, out: Path, title: str) -> Path:
 
 
 def _true_error(r: Run) -> Optional[np.ndarray]:
-    if r.target is None or "x_true" not in r.s:
+    """|reference - true position of M| (m), when the recording has both."""
+    if not {"x_Z", "y_Z", "x_true", "y_true"} <= r.s.keys():
         return None
-    return np.hypot(r.target[:, 0] - r.s["x_true"], r.target[:, 1] - r.s["y_true"])
+    return np.hypot(r.s["x_Z"] - r.s["x_true"], r.s["y_Z"] - r.s["y_true"])
 
 
 def fig_lab(lab: Sequence[Run], ideal: Dict[str, Run], out: Path, title: str) -> Path:
-    fig, axes = plt.subplots(2, len(lab), figsize=(max(7.5, 5.2 * len(lab)), 6.6), layout="constrained", squeeze=False)
+    fig, axes = plt.subplots(2, len(lab), figsize=(max(7.5, 5.2 * len(lab)), 6.6), layout="constrained",
+                             squeeze=False)
     for col, r in enumerate(lab):
         ax = axes[0, col]
         base = ideal.get(r.controller)
         if base is not None:
-            ax.semilogy(base.t, base.s["e_norm"], color=_rgb(GREY), lw=1.0, label=f"{r.title}, ideal ({base.scenario})")
+            ax.semilogy(base.t, base.s["e_norm"], color=_rgb(GREY), lw=1.0,
+                        label=f"{r.title}, ideal ({base.scenario})")
         ax.semilogy(r.t, r.s["e_norm"], color=r.color, lw=0.9, label=f"{r.title}, lab: |e| measured")
         true = _true_error(r)
         if true is not None and "measured pose" in r.lab_effects():

@@ -144,7 +144,8 @@ PLOTS: Dict[str, Plot] = {
     "observer_error": Plot("observer estimation error xi2 - D1", "m/s", (("xi2_err_1", "x"), ("xi2_err_2", "y"))),
     "sliding": Plot("ASMC sliding variable s, eq (19)", "m/s2", (("s_1", "s x"), ("s_2", "s y"))),
     "tau2": Plot("ASMC adaptive term tau2, eq (22)", "m/s2", (("tau2_1", "tau2 x"), ("tau2_2", "tau2 y"))),
-    "wheel_sliding": Plot("DOSM wheel-speed sliding variable s_v", "rad/s", (("s_v_R", "right"), ("s_v_L", "left"))),
+    "wheel_sliding": Plot("DOSM wheel-speed sliding variable s_v", "rad/s",
+                          (("s_v_R", "right"), ("s_v_L", "left"))),
     "position_x": Plot("position x of M", "m", (("x", "measured"), ("x_true", "true"), ("x_Z", "reference"))),
     "position_y": Plot("position y of M", "m", (("y", "measured"), ("y_true", "true"), ("y_Z", "reference"))),
     "heading": Plot("heading theta, unwrapped", "rad", (("theta", "measured"), ("theta_true", "true"))),
@@ -238,8 +239,9 @@ def _plot_view(key: str, runs: Sequence[_Run], compare: bool,
         return None
     kw = {}
     if steady:
-        kw["time_ranges"] = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.absolute(seconds=STEADY_FROM_S),
-                                                 end=rrb.TimeRangeBoundary.infinite())
+        kw["time_ranges"] = rrb.VisibleTimeRange(
+            TIMELINE, start=rrb.TimeRangeBoundary.absolute(seconds=STEADY_FROM_S),
+            end=rrb.TimeRangeBoundary.infinite())
     # (the viewer draws the series in entity-path order, whatever the order here)
     return rrb.TimeSeriesView(origin="/", name=plot.title(STEADY_FROM_S if steady else None),
                               contents=list(overrides), overrides=overrides,
@@ -333,7 +335,8 @@ def _log_robot(rec: rr.RecordingStream, world: str, robot: Dict, family: int, la
     at = [-0.65, 0.0] if family % 2 == 0 else [a + 0.75, 0.0]
     _static(rec, f"{world}/robot/label", rr.Points2D([at], radii=rr.Radius.ui_points(0.0), colors=[color],
                                                      labels=[label], show_labels=True, draw_order=43.0))
-    _static(rec, f"{world}/robot/wheels", rr.Boxes2D(centers=[[0.0, b], [0.0, -b]], half_sizes=[[r, 0.03], [r, 0.03]],
+    _static(rec, f"{world}/robot/wheels", rr.Boxes2D(centers=[[0.0, b], [0.0, -b]],
+                                                     half_sizes=[[r, 0.03], [r, 0.03]],
                                                 colors=[wheel], draw_order=41.0))
     _static(rec, f"{world}/robot/heading", rr.Arrows2D(origins=[[0.0, 0.0]], vectors=[[a + 0.3, 0.0]],
                                                   colors=[color], draw_order=42.0))
@@ -554,7 +557,8 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
 
 
 # --- reading back ---------------------------------------------------------------------------------
-def read_signals(path, names: Optional[Sequence[str]] = None, prefix: str = "") -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
+def read_signals(path, names: Optional[Sequence[str]] = None,
+                 prefix: str = "") -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
     """Times (s) and {signal: values} recorded under ``<prefix>/signals`` in the .rrd at ``path``
     (``names``: those signals, in that order, KeyError for a missing one; None: all)."""
     from rerun.chunk import RrdReader

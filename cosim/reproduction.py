@@ -57,7 +57,8 @@ def _fmt(v: Optional[float]) -> str:
 # (figure key suffix, what the paper shows there, the claims it supports: (label, metric key, unit))
 FIGURE_TEXT = (
     ("path", "Figure {a}: the paths against the reference.",
-     (("max |e| at M for t >= 10 s", "max_error_after_10s_m", "m"), ("settles to 5 cm at", "settle_time_5cm_s", "s"))),
+     (("max |e| at M for t >= 10 s", "max_error_after_10s_m", "m"),
+      ("settles to 5 cm at", "settle_time_5cm_s", "s"))),
     ("errors", "Figure {b}(a): the tracking errors in x and y, and the same from t = 10 s on.",
      (("max |e_x| for t >= 2 s", "max_ex_after_2s_m", "m"),)),
     ("torques", "Figure {b}(b): the wheel torques over the run, when the slips start at 2 s, and over 0.1 s "
@@ -67,7 +68,8 @@ FIGURE_TEXT = (
     ("observer", "Not a figure of the paper: the ASMC's disturbance observer (16), its estimate xi2 against "
                  "the true D1 = -lambda x1, and the estimation error.", ()),
 )
-PAPER_FIGURES = (("paper-circle", "Case 1: the circle", "2", "3"), ("paper-trifolium", "Case 2: the trifolium", "4", "5"))
+PAPER_FIGURES = (("paper-circle", "Case 1: the circle", "2", "3"),
+                 ("paper-trifolium", "Case 2: the trifolium", "4", "5"))
 
 
 def _measured(idx, sc: str, claims) -> str:

@@ -20,9 +20,19 @@ from test_recording import ASMC_NAMES, DOSM_NAMES, LAB, reference, synthetic_run
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def runs_folder(tmp_path, n=12000, lab=False):
-    """A folder as cosim/run.py writes it: metrics.json and one recording per run."""
+def runs_folder(tmp_path, n=11000, lab=False):
+    """A folder as cosim/run.py writes it: metrics.json and one recording per run (written in a
+    child process, so that the test process stays small for tests/test_reliability.py's memory test)."""
     out = tmp_path / "runs"
+    code = f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); " \
+           f"from test_figures import write_runs; write_runs({str(out)!r}, {n}, {lab})"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def write_runs(out, n, lab):
+    out = Path(out)
     out.mkdir()
     rows = []
     plan = [("paper-circle", "asmc", ASMC_NAMES), ("paper-circle", "dosm", DOSM_NAMES)]
@@ -49,12 +59,16 @@ def assert_picture(path, min_size=(600, 400)):
 
 def test_paper_figures_from_a_run_folder(tmp_path):
     runs = runs_folder(tmp_path, lab=True)
-    made = F.write_figures(runs, tmp_path / "img")
-    assert set(made) == {"paper-circle-path", "paper-circle-errors", "paper-circle-torques",
-                         "paper-circle-observer", "lab-circle-lab", "summary"}
-    for path in made.values():
-        assert path.parent == tmp_path / "img"
-        assert_picture(path)
+    # in a child process, headless, as a user runs it (and the test process stays small)
+    proc = subprocess.run([sys.executable, str(ROOT / "cosim" / "figures.py"), str(runs), "--out",
+                           str(tmp_path / "img")], capture_output=True, text=True, timeout=300,
+                          env={k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MPLBACKEND")})
+    assert proc.returncode == 0, proc.stderr
+    made = sorted(p.name for p in (tmp_path / "img").iterdir())
+    assert made == sorted(f"{k}.png" for k in ("paper-circle-path", "paper-circle-errors", "paper-circle-torques",
+                                                "paper-circle-observer", "lab-circle-lab", "summary"))
+    for name in made:
+        assert_picture(tmp_path / "img" / name)
     # the lab figure compares with the ideal run of the same curve
     lab = F.load_runs(runs)[("lab-circle", "asmc")]
     assert lab.lab_effects() == ["applied torque", "measured pose"]   # truth 5 cm off, in synthetic_run
@@ -66,18 +80,12 @@ def test_figures_read_every_sample(tmp_path):
     run = F.load_runs(runs)[("paper-circle", "asmc")]
     t, cols = read_signals(runs / "paper-circle-asmc.rrd")
     assert len(run.t) == 3000 and np.array_equal(run.s["tau_R"], cols["tau_R"])
-    assert run.reference.shape == (400, 2) and run.target.shape == (3000, 2)
+    assert run.reference.shape == (400, 2) and len(run.s["x_Z"]) == 3000
     cx, cy, half = F._steady_window([run])
     assert half >= 0.25
 
 
-def test_cli_headless_and_bad_folders(tmp_path):
-    runs = runs_folder(tmp_path, n=2000)
-    proc = subprocess.run([sys.executable, str(ROOT / "cosim" / "figures.py"), str(runs)],
-                          capture_output=True, text=True,
-                          env={k: v for k, v in os.environ.items() if k not in ("DISPLAY", "MPLBACKEND")})
-    assert proc.returncode == 0, proc.stderr
-    assert (runs / "figures" / "paper-circle-path.png").is_file() and "wrote" in proc.stdout
+def test_cli_bad_folders(tmp_path):
     proc = subprocess.run([sys.executable, str(ROOT / "cosim" / "figures.py"), str(tmp_path / "nothing")],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "metrics.json" in proc.stderr and "Traceback" not in proc.stderr

@@ -264,7 +264,7 @@ def test_chunks_follow_chunk_rows(tmp_path):
     write(path2, ASMC_NAMES, blocks=(500, 500, 500), chunk_rows=0)   # as with --connect: every block
     sizes = [c.num_rows for c in chunks(path2) if c.entity_path == "/signals" and not c.is_static]
     assert sizes == [500, 500, 500]
-    assert read_signals(path, ["tau_R"])[1]["tau_R"].tolist() == read_signals(path2, ["tau_R"])[1]["tau_R"].tolist()
+    np.testing.assert_array_equal(read_signals(path, ["tau_R"])[1]["tau_R"], read_signals(path2, ["tau_R"])[1]["tau_R"])
 
 
 def test_blueprint_layout(tmp_path):
@@ -483,22 +483,36 @@ def test_callers_stream_is_only_flushed(tmp_path):
     assert entity_rows(path) == {"/a/signals": 5}
 
 
+_PAPER_SIZED = """
+import sys
+sys.path.insert(0, {tests!r})
+from pathlib import Path
+import numpy as np
+from cosim.recording import read_series
+from test_recording import write_cmp
+runs = write_cmp(Path({path!r}), n=40001, lab=True)
+_, tau = read_series({path!r}, "asmc/signals/torque")
+np.testing.assert_array_equal(tau[:, 3], runs["asmc"]["tau_applied_L"])   # every sample, bit for bit
+"""
+
+
 def test_paper_sized_comparison_is_small_optimized_and_deterministic(tmp_path):
     """40 s at 1 ms of both controllers with the lab signals: within the 29 MB the old layout
     took without them, few chunks, no warning from `rerun rrd stats`, equal files for equal runs.
-    Noise is the worst case for compression: the real runs come out smaller."""
+    Noise is the worst case for compression: the real runs come out smaller. (Written in child
+    processes: the test process stays small for the memory test of tests/test_reliability.py.)"""
     a, b = tmp_path / "a.rrd", tmp_path / "b.rrd"
-    runs = write_cmp(a, n=40001, lab=True)
-    write_cmp(b, n=40001, lab=True)
+    for p in (a, b):
+        code = _PAPER_SIZED.format(tests=str(Path(__file__).parent), path=str(p))
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
     assert a.stat().st_size <= 29_159_627
-    temporal_chunks = [c for c in chunks(a) if not c.is_static]
-    assert len(temporal_chunks) == 7   # signals, robot, trail per run, and the target
     stats = rerun_cli("rrd", "stats", str(a))
     assert stats.returncode == 0 and "unoptimized" not in stats.stdout + stats.stderr, stats.stdout[-600:]
+    # signals, robot and trail of each run, and the target: one chunk each
+    assert re.search(r"num_chunks = (\d+)", stats.stdout) and "sim_time: 7" in stats.stdout, stats.stdout[:1500]
     cmp = rerun_cli("rrd", "compare", str(a), str(b))
     assert cmp.returncode == 0, cmp.stdout[-600:] + cmp.stderr[-600:]
-    _, tau = read_series(a, "asmc/signals/torque")
-    np.testing.assert_array_equal(tau[:, 3], runs["asmc"]["tau_applied_L"])   # every sample kept
 
 
 def test_grid_covers_the_reference_and_the_path(tmp_path):

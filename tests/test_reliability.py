@@ -127,14 +127,16 @@ def test_two_runs_give_equal_recordings_and_metrics(tmp_path, run_py):
 
 # --- long runs ---------------------------------------------------------------------------------
 _PEAK = """
-import resource, sys, pathlib
+import sys, pathlib
 sys.path.insert(0, {root!r})
 from cosim.runner import run_one
 from cosim.scenarios import load
 r = run_one(load("paper-circle"), "asmc", step=1e-3, stop_time={stop}, fmu_dir=pathlib.Path({fmus!r}),
             out_dir=pathlib.Path({out!r}))
 assert r.status == "ok", r.error
-print(r.steps, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+# VmHWM, not ru_maxrss: the latter keeps the forking parent's (pytest's) size across exec
+hwm = next(line for line in open("/proc/self/status") if line.startswith("VmHWM:")).split()[1]
+print(r.steps, hwm)
 """
 
 
