@@ -191,7 +191,8 @@ def test_plant_state_round_trip_and_reset():
     for k in range(3):
         a.step(k * 1e-3, 1e-3, 1.0, -0.5)
     st = a.get_state()
-    assert set(st) == {"t", "state", "tau", "impulse_done"}
+    assert set(st) == {"t", "state", "tau", "impulse_done", "t_sample", "y", "sensors"}
+    assert st["y"] == list(a.outputs()) and st["t_sample"] == a.t
     assert st["t"] == a.t and st["state"] == list(a.state) and st["tau"] == [1.0, -0.5]
     assert st["impulse_done"] is False
     b = Plant(p)
@@ -253,7 +254,7 @@ def test_asmc_state_keys_and_values():
     law = Asmc()
     law.step(1.0, 1e-3, Measurement(4.0, 1.0, 2.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 5.0, 4.0), circle(1.0))
     st = law.get_state()
-    assert set(st) == {"started", "xi1", "xi2", "tau2", "filt", "tau", "diag"}
+    assert set(st) == {"started", "xi1", "xi2", "tau2", "filt", "tau", "diag", "eso", "pose_f"}
     assert st["started"] is True and st["tau"] == list(law.tau) and st["diag"] == law.diag
     assert (st["xi1"], st["xi2"], st["tau2"], st["filt"]) == (list(law.xi1), list(law.xi2),
                                                               list(law.tau2), list(law.filt))

@@ -19,9 +19,11 @@ from cosim.recording import (FAMILIES, GREY, GROUPS, PLOTS, RunRecorder, read_se
                              write_comparison)
 from plant.wmr import OUTPUT_NAMES
 
-ASMC_NAMES = list(dict.fromkeys([*OUTPUT_NAMES, "tau_R", "tau_L", *asmc.DIAG_NAMES, "x_Z", "y_Z"]))
-DOSM_NAMES = list(dict.fromkeys([*OUTPUT_NAMES, "tau_R", "tau_L", *dosm.DIAG_NAMES, "x_Z", "y_Z"]))
+# the plant's truth outputs are what the lab tests add; the other tests record the rest
 LAB = ["tau_applied_R", "tau_applied_L", "x_true", "y_true", "theta_true"]
+IDEAL_OUTPUTS = [n for n in OUTPUT_NAMES if n not in LAB]
+ASMC_NAMES = list(dict.fromkeys([*IDEAL_OUTPUTS, "tau_R", "tau_L", *asmc.DIAG_NAMES, "x_Z", "y_Z"]))
+DOSM_NAMES = list(dict.fromkeys([*IDEAL_OUTPUTS, "tau_R", "tau_L", *dosm.DIAG_NAMES, "x_Z", "y_Z"]))
 RERUN = Path(sys.executable).with_name("rerun")
 UNITS = {"m", "N.m", "rad/s", "m/s", "m/s2", "rad"}
 
