@@ -72,9 +72,14 @@ class Run:
     def lab_effects(self) -> List[str]:
         """What differs from the ideal plant in this run: applied torque, measured pose."""
         out = []
-        for a, b, what in (("tau_applied_R", "tau_R", "applied torque"), ("x_true", "x", "measured pose")):
-            if a in self.s and b in self.s and np.max(np.abs(self.s[a] - self.s[b])) > 1e-12:
-                out.append(what)
+        # the applied torque reported at t_k+1 is what acted over [t_k, t_k+1], the command
+        # of row t_k; the pose sensor reports at the same time as the truth
+        for a, b, shift, what in (("tau_applied_R", "tau_R", 1, "applied torque"),
+                                  ("x_true", "x", 0, "measured pose")):
+            if a in self.s and b in self.s:
+                got, cmd = self.s[a][shift:], self.s[b][:len(self.s[b]) - shift]
+                if len(got) and np.max(np.abs(got - cmd)) > 1e-12:
+                    out.append(what)
         return out
 
 
