@@ -434,3 +434,13 @@ def test_summary_statistics(inproc, capsys):
     assert "sample=2 dosm" in out
     assert sweeps.main(["summary", str(inproc), "--by", "mas"]) == 2
     assert "did you mean mass" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_summary_plot_draws_the_study(inproc, tmp_path, capsys):
+    png = tmp_path / "s.png"
+    assert sweeps.main(["summary", str(inproc), "--plot", str(png), "--metric", "peak_torque_after_4s_Nm"]) == 0
+    assert f"study plot: {png}" in capsys.readouterr().out
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    assert sweeps.main(["summary", str(inproc), "--plot", "--metric", "nope"]) == 2
+    assert "--metric 'nope'" in capsys.readouterr().err

@@ -82,6 +82,10 @@ def summary_main(argv: Sequence[str]) -> int:
     ap.add_argument("--by", action="append", default=[], metavar="COLUMN",
                     help="group by this column too, e.g. a factor name or plant.m_G (repeatable)")
     ap.add_argument("--markdown", action="store_true", help="a Markdown table")
+    ap.add_argument("--plot", nargs="?", const="", metavar="PNG",
+                    help="also draw the study (error against each factor, per controller) to PNG "
+                         "(default DIR/study.png)")
+    ap.add_argument("--metric", default="max_error_after_10s_m", help="the metric --plot draws")
     args = ap.parse_args(argv)
     try:
         info = read_info(args.dir)
@@ -96,6 +100,16 @@ def summary_main(argv: Sequence[str]) -> int:
     except UsageError as exc:
         return usage_error(exc)
     print(format_summary(summarize(rows, info["controllers"], args.by), markdown=args.markdown))
+    if args.plot is not None:
+        from cosim.figures import plot_study
+        factors = list(info["factor_columns"]) or list(args.by)
+        if not factors:
+            return usage_error(UsageError("--plot: the study has no factor to draw against; give --by COLUMN"))
+        if args.metric not in rows[0]:
+            return usage_error(UsageError(f"--metric {args.metric!r} is not a result column"))
+        label = next((lab for lab, key, _ in METRIC_ROWS if key == args.metric), args.metric)
+        png = Path(args.plot) if args.plot else args.dir / "study.png"
+        print(f"study plot: {plot_study(rows, factors, info['controllers'], png, metric=args.metric, label=label)}")
     return 0
 
 
