@@ -81,6 +81,20 @@ class AsmcParams(ControllerParams):
     anti_windup: int = param(0, "1",
                              "under torque limits: 0 none (paper), 1 tau2 tracks what the limited "
                              "torque achieves (back-calculation)", choices={0: "off", 1: "back-calculation"})
+
+
+def sliding_variable(p: "AsmcParams", x1, x2, x2d, xi1, xi2):
+    """Observer (16)'s xi2_dot at the sample and the sliding variable s of eq (19), both 2-tuples.
+
+    xi2_dot = -a2 tanh(b (xi1 - x1)) (m/s2); s = x2_dot + k2 (x2 + xi2) + k1 x1 + xi2_dot (m/s2).
+    """
+    k1, k2 = p.k1, p.k2
+    xi2d = (-p.a2 * math.tanh(p.b_obs * (xi1[0] - x1[0])), -p.a2 * math.tanh(p.b_obs * (xi1[1] - x1[1])))
+    sv = (x2d[0] + k2 * (x2[0] + xi2[0]) + k1 * x1[0] + xi2d[0],
+          x2d[1] + k2 * (x2[1] + xi2[1]) + k1 * x1[1] + xi2d[1])
+    return xi2d, sv
+
+
 class Asmc:
     """The ASMC law with its observer, as a sampled controller."""
 
@@ -175,13 +189,8 @@ class Asmc:
             self.xi1 = x1
             self.xi2 = (-lam * x1[0], -lam * x1[1]) if p.xi2_init == XI2_INIT_LAMBDA else (0.0, 0.0)
         xi1, xi2 = self.xi1, self.xi2
-        # observer (16): xi2_dot at the sample
-        e1 = (xi1[0] - x1[0], xi1[1] - x1[1])
-        xi2d = (-p.a2 * math.tanh(p.b_obs * e1[0]), -p.a2 * math.tanh(p.b_obs * e1[1]))
-        # sliding variable (19)
+        xi2d, sv = sliding_variable(p, x1, x2, x2d, xi1, xi2)
         k1, k2 = p.k1, p.k2
-        sv = (x2d[0] + k2 * (x2[0] + xi2[0]) + k1 * x1[0] + xi2d[0],
-              x2d[1] + k2 * (x2[1] + xi2[1]) + k1 * x1[1] + xi2d[1])
         # h_w = -A(theta) T (notes item 9), its inverse, and P = -h M^-1 B h^-1 (item 11)
         hinv = self._h_inverse(m.theta)
         hm = self._h(m.theta)
@@ -289,12 +298,9 @@ class Asmc:
         else:
             x2d = (F[0] + Etau[0] + D2[0], F[1] + Etau[1] + D2[1])
         xi1, xi2 = self.xi1, self.xi2
-        e1 = (xi1[0] - x1[0], xi1[1] - x1[1])
-        xi2d = (-p.a2 * math.tanh(p.b_obs * e1[0]), -p.a2 * math.tanh(p.b_obs * e1[1]))
+        xi2d, sv = sliding_variable(p, x1, x2, x2d, xi1, xi2)
         k1, k2 = p.k1, p.k2
-        # s (19) at the sample, and tau1 (21) with the known terms F in place of P x2
-        sv = (x2d[0] + k2 * (x2[0] + xi2[0]) + k1 * x1[0] + xi2d[0],
-              x2d[1] + k2 * (x2[1] + xi2[1]) + k1 * x1[1] + xi2d[1])
+        # tau1 (21) with the known terms F in place of P x2
         tau1 = (-F[0] - k2 * (x2[0] + xi2[0]) - k1 * x1[0] - xi2d[0],
                 -F[1] - k2 * (x2[1] + xi2[1]) - k1 * x1[1] - xi2d[1])
         self.d2_hat, self.x2_used, self.tau1 = D2, x2, tau1
