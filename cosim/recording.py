@@ -139,6 +139,7 @@ class RunRecorder:
         self._xy = [idx["x"], idx["y"]] if {"x", "y"} <= idx.keys() else None
         self._ref = [idx["x_Z"], idx["y_Z"]] if {"x_Z", "y_Z"} <= idx.keys() else None
         self._owns_rec = rec is None
+        self._file = None
         self._closed = False
         self.rows = 0
         bp = _run_blueprint(self._root, self._groups, title) if blueprint else None
@@ -146,11 +147,8 @@ class RunRecorder:
             if path is None:
                 raise ValueError("give a path or a recording stream")
             rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
-            if connect:
-                # tee: the file always, and a running viewer at ``connect`` to watch live
-                rec.set_sinks(rr.FileSink(str(path)), rr.GrpcSink(connect), default_blueprint=bp)
-            else:
-                rec.save(Path(path), default_blueprint=bp)   # before any data, as save() requires
+            # before any data; tee: the file always, and a running viewer at ``connect``
+            self._file = open_rrd(rec, path, bp, connect)
         elif bp is not None:
             rec.send_blueprint(bp, make_active=False, make_default=True)
         self.rec = rec
@@ -213,6 +211,8 @@ class RunRecorder:
         if self._ref is not None:
             rec.send_columns(f"{w}/target", index, rr.Points2D.columns(positions=v[:, self._ref]))
         self.rows += len(t)
+        if self._file is not None:
+            self._file.check()   # a write error stops the run within this block
 
     def close(self) -> None:
         """Flush everything; on an owned stream also write the footer (idempotent)."""
@@ -221,6 +221,8 @@ class RunRecorder:
         self._closed = True
         if self._owns_rec:
             self.rec.disconnect()   # flushes, then writes the footer and closes the file
+            if self._file is not None:
+                self._file.close()
         else:
             self.rec.flush()
 
@@ -229,6 +231,14 @@ class RunRecorder:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def open_rrd(rec: rr.RecordingStream, path, blueprint=None, connect: Optional[str] = None):
+    """``rec``'s file sink at ``path`` (cosim/rrd_io.py: write errors raised in our code),
+    teed to a viewer at ``connect``."""
+    from cosim.rrd_io import RrdFile
+    return RrdFile(rec, path, default_blueprint=blueprint,
+                   sinks=(rr.GrpcSink(connect),) if connect else ())
 
 
 def _log_world_frame(rec: rr.RecordingStream, world: str) -> None:
@@ -253,7 +263,7 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
     rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
     plans = {name: _plan_groups(_root(name), [k for k in run if k != "time"])
              for name, run in runs.items()}
-    rec.save(Path(path), default_blueprint=_comparison_blueprint(plans))
+    file = open_rrd(rec, path, _comparison_blueprint(plans))
     try:
         _log_world_frame(rec, "/world")
         if reference_xy is not None:
@@ -268,8 +278,10 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
                              prefix=name, blueprint=False, rec=rec) as rr_run:
                 for s in range(0, len(t), block):
                     rr_run.log_block(t[s:s + block], values[s:s + block])
+                    file.check()
     finally:
         rec.disconnect()
+        file.close()
 
 
 def _comparison_blueprint(plans: Dict[str, Tuple[_Group, ...]]) -> rrb.Blueprint:

@@ -8,6 +8,7 @@ Examples:
   python cosim/run.py --list                           # scenarios and parameters
   python cosim/run.py --ssp build/WmrClosedLoop.ssp    # an SSP's system, with its parameter bindings
   rerun runs/latest/compare-paper-circle.rrd           # look at a comparison
+  python cosim/run.py --repair runs/latest/paper-circle-asmc.rrd   # a recording cut by a kill
 """
 from __future__ import annotations
 
@@ -17,7 +18,6 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import List, Optional, Sequence
 
@@ -27,6 +27,8 @@ from cosim.cli import (METRIC_ROWS, UsageError, check_controllers, check_fmu_dir
                        default_fmu_dir, interrupted_exit_code, usage_error)
 from cosim.master import ORDERS
 from cosim.runner import RunResult, install_signal_handlers, run_one, stop_signal
+from cosim.safe_io import WriteError, write_atomic
+from cosim.watchdog import DEFAULT_RUN_TIMEOUT_S, run_jobs
 
 TABLE_ROWS = METRIC_ROWS + (
     ("steps", "steps", "{:d}"),
@@ -58,6 +60,12 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--jobs", type=int, default=0, help="parallel processes (default: one per core, at most one per run)")
     ap.add_argument("--connect", metavar="URL",
                     help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    ap.add_argument("--timeout", type=float, default=DEFAULT_RUN_TIMEOUT_S, metavar="SECONDS",
+                    help=f"wall time a run may take before its process is killed and it is recorded "
+                         f"as timeout (default {DEFAULT_RUN_TIMEOUT_S:g})")
+    ap.add_argument("--repair", type=Path, metavar="FILE.rrd",
+                    help="write FILE.repaired.rrd: a verified copy of a recording cut by a kill, with "
+                         "every block it holds; then exit")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
     ap.add_argument("--list", action="store_true", help="list scenarios and parameters, then exit")
     ap.add_argument("--ssp", type=Path, metavar="FILE.ssp",
@@ -135,12 +143,26 @@ def _list() -> int:
     return 0
 
 
-def _worker_init(shared) -> None:
-    install_signal_handlers(shared)
+def _write_failed(exc: WriteError) -> int:
+    """The one paragraph of a file that could not be written; exit status 1."""
+    print(f"error: {exc}. The files written before are complete; the run stopped here.",
+          file=sys.stderr)
+    return 1
 
 
-def _run_job(args) -> RunResult:
-    return run_one(**args)
+def _repair(path: Path) -> int:
+    from cosim.rrd_io import repair
+    if not path.is_file():
+        return usage_error(UsageError(f"--repair {path}: no such file"))
+    try:
+        out = repair(path)
+    except WriteError as exc:
+        return _write_failed(exc)
+    except (OSError, RuntimeError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(f"{out}: a verified copy of {path} with every block it holds")
+    return 0
 
 
 def _table(results: List[RunResult]) -> str:
@@ -207,7 +229,10 @@ def _run_ssp(args) -> int:
                       fmu_dir=sy.workdir, out_dir=args.out, order=args.order,
                       progress=not args.no_progress and sys.stderr.isatty(), connect=args.connect,
                       instances=sy.instances, connections=sy.connections, run_name=args.ssp.stem)
-    (args.out / "metrics.json").write_text(json.dumps([res.as_json()], indent=2) + "\n")
+    try:
+        write_atomic(args.out / "metrics.json", json.dumps([res.as_json()], indent=2) + "\n")
+    except WriteError as exc:
+        return _write_failed(exc)
     print(_table([res]))
     if res.status != "ok":
         print(f"\n{res.scenario} {res.status}: {res.error}", file=sys.stderr)
@@ -222,6 +247,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
     if args.list:
         return _list()
+    if args.repair is not None:
+        return _repair(args.repair)
     if args.ssp is not None:
         return _run_ssp(args)
     if args.step is None:
@@ -245,6 +272,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         check_out_dir(args.out)
         if args.fmu_dir is not None:
             check_fmu_dir(args.fmu_dir, controllers)
+        if not (math.isfinite(args.timeout) and args.timeout > 0):
+            raise UsageError(f"--timeout {args.timeout!r} must be a positive number of seconds")
         if args.jobs < 0:
             raise UsageError(f"--jobs {args.jobs} must be 0 (automatic) or a positive number")
     except UsageError as exc:
@@ -267,26 +296,28 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                              connect=args.connect))
     n_workers = args.jobs or min(len(jobs), os.cpu_count() or 1)
     t0 = time.perf_counter()
-    if n_workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(max_workers=n_workers, initializer=_worker_init, initargs=(shared_stop,),
-                                 mp_context=multiprocessing.get_context("fork")) as pool:
-            results = list(pool.map(_run_job, jobs))
-    else:
-        results = [_run_job(j) for j in jobs]
+    # each run in its own process, killed past --timeout (a hung FMU cannot be stopped otherwise)
+    results = run_jobs(jobs, n_workers, args.timeout, shared_stop)
     total = time.perf_counter() - t0
 
-    (out / "metrics.json").write_text(json.dumps([r.as_json() for r in results], indent=2) + "\n")
-    from cosim.recording import write_comparison
-    from cosim.runner import reference_path
-    for sc in scenarios:
-        pair = {r.controller: r for r in results if r.scenario == sc.name and r.arrays is not None}
-        if len(pair) > 1:
-            first = next(iter(pair))
-            traj = registry.get(first).params.from_dict(sc.controller_params(first)).trajectory
-            stop = args.stop_time if args.stop_time is not None else sc.stop_time
-            write_comparison(out / f"compare-{sc.name}.rrd", recording_id=f"compare-{sc.name}",
-                             runs={c: r.arrays for c, r in pair.items()}, robot=sc.plant,
-                             reference_xy=reference_path(traj, 0.0, stop))
+    try:
+        write_atomic(out / "metrics.json", json.dumps([r.as_json() for r in results], indent=2) + "\n")
+        from cosim.recording import write_comparison
+        from cosim.runner import reference_path
+        for sc in scenarios:
+            pair = {r.controller: r for r in results if r.scenario == sc.name and r.arrays is not None}
+            if len(pair) > 1:
+                first = next(iter(pair))
+                traj = registry.get(first).params.from_dict(sc.controller_params(first)).trajectory
+                stop = args.stop_time if args.stop_time is not None else sc.stop_time
+                write_comparison(out / f"compare-{sc.name}.rrd", recording_id=f"compare-{sc.name}",
+                                 runs={c: r.arrays for c, r in pair.items()}, robot=sc.plant,
+                                 reference_xy=reference_path(traj, 0.0, stop))
+    except WriteError as exc:
+        for r in results:
+            if r.status != "ok":
+                print(f"{r.scenario}/{r.controller} {r.status}: {r.error}", file=sys.stderr)
+        return _write_failed(exc)
     print(_table(results))
     for r in results:
         if r.status != "ok":
@@ -301,7 +332,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print("interrupted: every FMU was closed and the recordings hold everything up to the stop",
               file=sys.stderr)
         return interrupted_exit_code(sig)
-    return 1 if any(r.status == "failed" for r in results) else 0
+    return 1 if any(r.status in ("failed", "timeout") for r in results) else 0
 
 
 if __name__ == "__main__":

@@ -54,7 +54,7 @@ class RunResult:
     controller: str
     step_s: float
     stop_time_s: float
-    status: str = "ok"            # ok | failed | diverged | interrupted
+    status: str = "ok"            # ok | failed | diverged | interrupted | timeout
     error: str = ""
     steps: int = 0
     wall_s: float = 0.0
@@ -107,7 +107,8 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
             connect: Optional[str] = None, instances: Optional[List[FmuInstance]] = None,
             connections: Optional[List[Connection]] = None, run_name: Optional[str] = None,
             masters: Optional[Dict[tuple, Master]] = None,
-            should_stop: Optional[Callable[[], bool]] = None) -> RunResult:
+            should_stop: Optional[Callable[[], bool]] = None,
+            on_time: Optional[Callable[[float], None]] = None) -> RunResult:
     """Co-simulate scenario x controller; write <out>/<run_name>.rrd if out_dir.
 
     The one code path of a run, for run.py, the sweep's workers and replay.
@@ -118,7 +119,8 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
     the scenario's parameters (Master.reset) instead of loading the FMUs again, and leaves
     it there for the next; a failed run closes it and drops it (its FMUs may be in any
     state).  ``should_stop`` is asked before every step (default: whether SIGINT or
-    SIGTERM came, see install_signal_handlers).
+    SIGTERM came, see install_signal_handlers).  ``on_time`` is told the simulated time
+    (s) before every step: a watchdog that kills a hung run knows how far it got.
     """
     res = RunResult(scenario.name, controller, step, stop_time)
     plant_params = dict(scenario.plant)
@@ -180,9 +182,16 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                 bar.set_postfix_str(f"{t / el:.1f}x real time" if el > 0 else "")
 
         running = True
-        res.steps = master.run(stop_time, on_block=on_block, block=block, should_stop=should_stop,
+        ask = should_stop
+        if on_time is not None:
+            def ask():
+                on_time(master.time)
+                return should_stop()
+        res.steps = master.run(stop_time, on_block=on_block, block=block, should_stop=ask,
                                on_progress=on_progress)
         res.simulated_s = master.time
+        if recorder is not None:
+            recorder.close()    # the footer: a write error here fails the run too
         if res.steps < int(round(stop_time / step)):
             sig = stop_signal()
             res.status = "interrupted"
@@ -196,7 +205,10 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
         if bar is not None:
             bar.close()
         if recorder is not None:
-            recorder.close()
+            try:
+                recorder.close()
+            except OSError:
+                pass    # a run that failed already: its error is the first one
         if master is not None and (masters is None or res.status == "failed"):
             if masters is not None and masters.get(key) is master:
                 del masters[key]
