@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import math
 import os
 import signal
 import sys
@@ -34,9 +35,10 @@ from cosim.cli import (UsageError, check_fmu_dir, check_out_dir, default_fmu_dir
 from cosim.runner import install_signal_handlers, stop_requested, stop_signal
 from cosim.sweeps.engines import (batch_size, cluster_workers, connect, run_dask, run_inprocess,
                                   start_local_cluster)
-from cosim.sweeps.results import (STUDY_FILE, PartWriter, read_parts, schema, study_info, write_info,
-                                  write_results)
-from cosim.sweeps.study import Study, load_study
+from cosim.safe_io import WriteError, write_atomic
+from cosim.sweeps.results import (PARTS_DIR, RESULTS_FILE, STUDY_FILE, PartWriter, read_parts, read_statuses,
+                                  schema, study_info, write_info, write_results)
+from cosim.sweeps.study import DEFAULT_CASE_TIMEOUT_S, Study, load_study
 from cosim.sweeps.summary import format_summary, summarize
 
 
@@ -58,6 +60,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--retry-failed", action="store_true", help="with --resume, run failed cases again too")
     ap.add_argument("--batch", type=int, metavar="N", help="cases per task (default: about 2 s of work)")
     ap.add_argument("--fmu-dir", type=Path, help="use the FMUs in this folder instead of building build/fmus")
+    ap.add_argument("--case-timeout", type=float, metavar="SECONDS",
+                    help=f"wall time a case may take before its process is killed and it is recorded as "
+                         f"timeout (default: the study's case_timeout, else {DEFAULT_CASE_TIMEOUT_S:g})")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     return ap
 
@@ -96,6 +101,10 @@ def _prepare(args: argparse.Namespace) -> _Plan:
         raise UsageError(f"--batch {args.batch} must be at least 1")
     if args.retry_failed and not args.resume:
         raise UsageError("--retry-failed goes with --resume")
+    if args.case_timeout is not None:
+        if not (math.isfinite(args.case_timeout) and args.case_timeout > 0):
+            raise UsageError(f"--case-timeout {args.case_timeout!r} must be a positive number of seconds")
+        study.case_timeout = args.case_timeout
     out: Path = args.out
     check_out_dir(out)
     if (out / STUDY_FILE).exists() and not args.resume:
@@ -117,7 +126,7 @@ def _prepare(args: argparse.Namespace) -> _Plan:
 class _Progress:
     """The progress bar, and each batch's rows as they come: saved, counted, failures told."""
 
-    def __init__(self, study: Study, n_todo: int, writer: PartWriter, done: Dict[int, dict], hide: bool):
+    def __init__(self, study: Study, n_todo: int, writer: PartWriter, done: Dict[int, str], hide: bool):
         self.bar = tqdm(total=len(study.cases), initial=len(study.cases) - n_todo, unit="case",
                         desc=study.name, file=sys.stderr, dynamic_ncols=True,
                         disable=hide or not sys.stderr.isatty())
@@ -128,7 +137,7 @@ class _Progress:
         self.writer.write(rows)
         self.n_ran += len(rows)
         for r in rows:
-            self.done[int(r["case"])] = r
+            self.done[int(r["case"])] = r["status"]    # the row itself is on disk now
             if r["status"] != "ok":
                 self.n_fail += 1
                 first = (r["error"] or "").splitlines()[0] if r["error"] else ""
@@ -142,7 +151,7 @@ class _Progress:
         tqdm.write(msg, file=sys.stderr)
 
 
-def _run_cases(plan: _Plan, todo: List[dict], writer: PartWriter, done: Dict[int, dict]
+def _run_cases(plan: _Plan, todo: List[dict], writer: PartWriter, done: Dict[int, str]
                ) -> Tuple[int, float, Optional[str]]:
     """Run ``todo`` on the plan's engine: (cases run, their wall time, the error that stopped them)."""
     study, args = plan.study, plan.args
@@ -181,6 +190,8 @@ def _run_cases(plan: _Plan, todo: List[dict], writer: PartWriter, done: Dict[int
                              progress.note, embedded=cluster is not None)
             else:
                 run_inprocess(study.job, plan.fmus, batches, progress.on_rows, stop_requested)
+        except WriteError:
+            raise       # our own file: the study stops, run_main says which and why
         except Exception as exc:  # noqa: BLE001 - lost scheduler and the like: keep what is done
             if not plan.use_dask:
                 raise
@@ -206,31 +217,18 @@ def run_main(argv: Sequence[str]) -> int:
     except UsageError as exc:
         return usage_error(exc)
     study, out = plan.study, plan.out
-    out.mkdir(parents=True, exist_ok=True)
-    write_info(out, plan.info)
-    rows_schema = schema(plan.info)
-    done = read_parts(out) if args.resume else {}
-    redo = ("interrupted",) + (("failed", "diverged") if args.retry_failed else ())
-    todo = [c for c in study.cases if c["case"] not in done or done[c["case"]]["status"] in redo]
-
-    old_handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
-    install_signal_handlers()
     try:
-        ran, wall, error = _run_cases(plan, todo, PartWriter(out, rows_schema), done)
-    finally:
-        for s, h in old_handlers.items():
-            signal.signal(s, h)
-
-    rows = [r for r in done.values() if r["status"] != "interrupted"]
-    path = write_results(out, rows, rows_schema)
-    summary = summarize(rows, study.controllers)
-    text = format_summary(summary)
-    (out / "summary.txt").write_text(text + "\n")
-    (out / "summary.md").write_text(format_summary(summary, markdown=True) + "\n")
-    print(text)
+        ran, wall, error, rows, text = _run_and_save(plan)
+    except WriteError as exc:
+        print(f"error: {exc}. The study stopped; every case that finished before is saved in "
+              f"{out / PARTS_DIR}; once it can be written, run the same command with --resume to finish",
+              file=sys.stderr)
+        return 1
     missing = len(study.cases) - len(rows)
+    print(text)
     rate = f" ({ran / wall:.2f} cases/s)" if ran and wall > 0 else ""
-    print(f"\n{ran} case(s) run in {wall:.1f} s{rate}; {len(rows)} of {len(study.cases)} cases in {path}",
+    print(f"\n{ran} case(s) run in {wall:.1f} s{rate}; {len(rows)} of {len(study.cases)} cases in "
+          f"{out / RESULTS_FILE}",
           file=sys.stderr)
     if error:
         print(f"error: the study stopped: {error}. The finished cases are saved: run again with --resume",
@@ -244,3 +242,32 @@ def run_main(argv: Sequence[str]) -> int:
         print(f"{missing} case(s) have no result; run again with --resume", file=sys.stderr)
         return 1
     return 0
+
+
+def _run_and_save(plan: _Plan) -> Tuple[int, float, Optional[str], List[dict], str]:
+    """Run the plan's cases and write study.json, the parts, results.parquet and the summaries:
+    (cases run, their wall time, the error that stopped them, every row, the summary); WriteError when
+    one of these files cannot be written."""
+    args, study, out = plan.args, plan.study, plan.out
+    out.mkdir(parents=True, exist_ok=True)
+    write_info(out, plan.info)
+    rows_schema = schema(plan.info)
+    done = read_statuses(out) if args.resume else {}
+    redo = ("interrupted",) + (("failed", "diverged", "timeout") if args.retry_failed else ())
+    todo = [c for c in study.cases if c["case"] not in done or done[c["case"]] in redo]
+
+    old_handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    install_signal_handlers()
+    try:
+        ran, wall, error = _run_cases(plan, todo, PartWriter(out, rows_schema), done)
+    finally:
+        for s, h in old_handlers.items():
+            signal.signal(s, h)
+    # the rows come back from the part files only now: the driver holds no growing list
+    rows = [r for r in read_parts(out).values() if r["status"] != "interrupted"]
+    write_results(out, rows, rows_schema)
+    summary = summarize(rows, study.controllers)
+    text = format_summary(summary)
+    write_atomic(out / "summary.txt", text + "\n")
+    write_atomic(out / "summary.md", format_summary(summary, markdown=True) + "\n")
+    return ran, wall, error, rows, text

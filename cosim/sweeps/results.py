@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Dict, List
@@ -19,6 +18,7 @@ import pyarrow.parquet as pq
 
 from cosim.cli import UsageError
 from cosim.metrics import METRIC_KEYS
+from cosim.safe_io import write_atomic
 
 BASE_COLUMNS = ("case", "point", "sample", "controller", "seed")
 RESULT_COLUMNS = ("status", "error", "steps", "simulated_s", "wall_s", "worker")
@@ -46,7 +46,12 @@ def study_info(study, fmus: dict) -> dict:
 
 
 def write_info(out: Path, info: dict) -> None:
-    (Path(out) / STUDY_FILE).write_text(json.dumps(info, indent=1) + "\n")
+    write_atomic(Path(out) / STUDY_FILE, json.dumps(info, indent=1) + "\n")
+
+
+def _write_table(path: Path, table: pa.Table) -> Path:
+    """``table`` as Parquet at ``path``, atomically; WriteError naming ``path`` on failure."""
+    return write_atomic(path, lambda f: pq.write_table(table, f))
 
 
 def read_info(out: Path) -> dict:
@@ -86,9 +91,7 @@ class PartWriter:
             return
         self.seq += 1
         path = self.dir / f"part-{self.run:04d}-{self.seq:06d}.parquet"
-        tmp = path.with_suffix(".tmp")
-        pq.write_table(pa.Table.from_pylist(rows, schema=self.schema), tmp)
-        os.replace(tmp, path)
+        _write_table(path, pa.Table.from_pylist(rows, schema=self.schema))
 
 
 def read_parts(out: Path) -> Dict[int, dict]:
@@ -106,11 +109,22 @@ def read_parts(out: Path) -> Dict[int, dict]:
 
 
 def write_results(out: Path, rows: List[dict], schema: pa.Schema) -> Path:
-    path = Path(out) / RESULTS_FILE
-    tmp = path.with_suffix(".tmp")
-    pq.write_table(pa.Table.from_pylist(sorted(rows, key=lambda r: r["case"]), schema=schema), tmp)
-    os.replace(tmp, path)
-    return path
+    return _write_table(Path(out) / RESULTS_FILE,
+                        pa.Table.from_pylist(sorted(rows, key=lambda r: r["case"]), schema=schema))
+
+
+def read_statuses(out: Path) -> Dict[int, str]:
+    """case -> status of its latest row in the part files: what --resume needs, and little
+    memory (the rows themselves stay on disk until the end of the study)."""
+    done: Dict[int, str] = {}
+    for p in sorted((Path(out) / PARTS_DIR).glob("part-*.parquet")):
+        try:
+            t = pq.read_table(p, columns=["case", "status"])
+        except Exception as exc:  # noqa: BLE001 - a damaged part only means re-running its cases
+            print(f"warning: ignoring unreadable {p}: {exc}", file=sys.stderr)
+            continue
+        done.update(zip(t.column("case").to_pylist(), t.column("status").to_pylist()))
+    return done
 
 
 def read_results(out: Path) -> List[dict]:

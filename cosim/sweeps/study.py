@@ -10,6 +10,7 @@ A study file (TOML) names a base scenario and the controllers, then what varies:
   order = "gauss-seidel"             # or "jacobi" (cosim/master.py)
   seed = 20251213                    # master seed of the random draws
   samples = 6                        # random draws per grid point
+  case_timeout = 600.0               # s of wall time a case may take (default 600; --case-timeout)
 
   [fixed]                            # the same in every case (a number, or {scale = F})
   "plant.n_substeps" = 2
@@ -67,7 +68,8 @@ DISTRIBUTIONS = {
     "choice": (("values",), ()),
 }
 SPEC_KEYS = ("description", "scenario", "controllers", "stop_time", "step", "order", "seed", "samples",
-             "fixed", "grid", "random")
+             "case_timeout", "fixed", "grid", "random")
+DEFAULT_CASE_TIMEOUT_S = 600.0   # wall time of one case before its process is killed (cf. ~1 s a case)
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 
 
@@ -117,11 +119,13 @@ class Study:
     factors: List[Factor]
     cases: List[dict] = field(default_factory=list)
     n_points: int = 0
+    case_timeout: float = DEFAULT_CASE_TIMEOUT_S   # s of wall time; not part of the results
 
     @property
     def job(self) -> dict:
         """What a worker needs to know of the study besides its cases."""
-        return {"step": self.step, "stop_time": self.stop_time, "order": self.order}
+        return {"step": self.step, "stop_time": self.stop_time, "order": self.order,
+                "case_timeout": self.case_timeout}
 
     @property
     def factor_columns(self) -> List[str]:
@@ -341,9 +345,13 @@ def load_study(path: Path) -> Study:
         raise UsageError(f"{w}: samples = {samples!r} must be a positive integer")
     if not has_random and samples != 1:
         raise UsageError(f"{w}: samples = {samples} needs at least one [random] factor")
+    timeout = data.get("case_timeout", DEFAULT_CASE_TIMEOUT_S)
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not math.isfinite(timeout) \
+            or timeout <= 0:
+        raise UsageError(f"{w}: case_timeout = {timeout!r} must be a positive number of seconds")
     desc = data.get("description", "")
     study = Study(path, path.stem, str(desc), sc, list(ctrls), step, stop, order, seed, samples, fixed,
-                  factors)
+                  factors, case_timeout=float(timeout))
     study.cases = expand(study)
     return study
 

@@ -27,10 +27,12 @@ from cosim.metrics import METRIC_KEYS
 from cosim.runner import RunResult, run_one
 from cosim.scenarios import Scenario
 from cosim.sweeps.results import BASE_COLUMNS
+from cosim.sweeps.study import DEFAULT_CASE_TIMEOUT_S
 from cosim.system import fmu_file
 
 _local = threading.local()          # per thread: its kept Masters (FMU instances are not thread-safe)
 _all_masters: List[dict] = []       # every thread's, to close at exit
+_all_procs: list = []               # every thread's case process, to stop at exit
 _files_lock = threading.Lock()
 _fmu_root: Dict[str, Path] = {}     # "dir": this process's folder of staged FMU sets
 CASE_BLOCK = 2000                   # steps per block handed from the master to the run
@@ -79,7 +81,9 @@ def _masters() -> dict:
 
 
 def close_all() -> None:
-    """Close every kept Master of this process and remove its staged FMU files."""
+    """Close every kept Master and case process of this process and remove its staged FMU files."""
+    for p in _all_procs:
+        p.stop()
     for masters in _all_masters:
         for m in list(masters.values()):
             try:
@@ -156,21 +160,54 @@ def _never() -> bool:
     return False
 
 
-def run_case(job: dict, fmus: str, case: dict, should_stop: Optional[Callable[[], bool]] = None) -> dict:
-    """Run one case (run_one on this thread's kept Masters); return its result row.
-
-    ``job``: Study.job; ``fmus``: the name of the study's FMU set staged in this process;
-    ``should_stop`` is asked before every step (default: never; the client, not the
-    worker, decides when a study stops).
-    """
+def run_case_here(job: dict, folder, case: dict, should_stop: Optional[Callable[[], bool]] = None,
+                  on_time: Optional[Callable[[float], None]] = None) -> dict:
+    """Run one case in this process (run_one on this thread's kept Masters, the FMUs in
+    ``folder``); return its result row.  What the case process does for run_case."""
     t0 = time.perf_counter()
+    res = run_one(case_scenario(case), case["controller"], step=job["step"], stop_time=job["stop_time"],
+                  fmu_dir=Path(folder), out_dir=None, order=job["order"], block=CASE_BLOCK,
+                  masters=_masters(), should_stop=should_stop or _never, on_time=on_time)
+    return case_row(case, res, time.perf_counter() - t0, worker_id())
+
+
+def _case_process():
+    from cosim.sweeps.caseproc import CaseProcess
+    p = getattr(_local, "proc", None)
+    if p is None:
+        p = _local.proc = CaseProcess()
+        _all_procs.append(p)
+    return p
+
+
+def timeout_row(case: dict, job: dict, timeout: float, t: float, worker: str) -> dict:
+    """The row of a case killed after ``timeout`` s of wall time at simulated time ``t`` (s)."""
+    res = RunResult("", case["controller"], job["step"], job["stop_time"], status="timeout",
+                    error=f"timed out: no result after {timeout:g} s of wall time (case_timeout); its "
+                          f"process was killed at t = {t:.6g} s of simulated time",
+                    steps=int(round(t / job["step"])), simulated_s=t)
+    return case_row(case, res, timeout, worker)
+
+
+def run_case(job: dict, fmus: str, case: dict, should_stop: Optional[Callable[[], bool]] = None) -> dict:
+    """Run one case in this thread's case process (cosim/sweeps/caseproc.py); its result row.
+
+    ``job``: Study.job (its ``case_timeout``: wall time before the case's process is
+    killed); ``fmus``: the name of the study's FMU set staged in this process;
+    ``should_stop`` is asked while the case runs (default: never; the client, not the
+    worker, decides when a study stops) and stops it after its current step.
+    """
     folder = _staged(fmus)
     if folder is None:
         return failed_row(case, f"the study's FMUs (set {fmus}) were not shipped to this worker", worker_id())
-    res = run_one(case_scenario(case), case["controller"], step=job["step"], stop_time=job["stop_time"],
-                  fmu_dir=folder, out_dir=None, order=job["order"], block=CASE_BLOCK, masters=_masters(),
-                  should_stop=should_stop or _never)
-    return case_row(case, res, time.perf_counter() - t0, worker_id())
+    timeout = float(job.get("case_timeout") or DEFAULT_CASE_TIMEOUT_S)
+    got = _case_process().run({"job": job, "fmus": str(folder), "case": case}, timeout, should_stop or _never)
+    if "row" in got:
+        return got["row"]
+    if "timeout" in got:
+        return timeout_row(case, job, timeout, got["timeout"], worker_id())
+    return failed_row(case, f"the case's process died (exit code {got['died']}) at t = {got['t']:.6g} s: "
+                            f"a crash in an FMU or in Python", worker_id())
 
 
 def run_batch(job: dict, fmus: str, cases: List[dict]) -> List[dict]:
