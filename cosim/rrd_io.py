@@ -13,11 +13,16 @@ and no footer: ``repair`` writes a verified copy with everything the cut file ho
 """
 from __future__ import annotations
 
+import array
+import fcntl
 import os
+import select
 import shutil
 import subprocess
 import sys
+import termios
 import threading
+import time
 from pathlib import Path
 from typing import Optional
 
@@ -45,6 +50,8 @@ class RrdFile:
         except OSError as exc:
             raise safe_io.WriteError(self.path, exc) from None
         r, w = os.pipe()
+        self._read_fd = r
+        self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._copy, args=(r,), name=f"rrd-writer {self.path.name}",
                                         daemon=True)
         self._thread.start()
@@ -61,22 +68,37 @@ class RrdFile:
         self.rec = rec
 
     def _copy(self, fd: int) -> None:
-        with os.fdopen(fd, "rb", buffering=0) as pipe:
+        # reads happen under the lock, so that holding it with an empty pipe means that
+        # every byte the sink has written so far is in the file (check)
+        try:
             while True:
-                data = pipe.read(_CHUNK)
-                if not data:
-                    break
-                if self.error is None:
-                    try:
-                        self._out.write(data)
-                    except OSError as exc:
-                        self.error = safe_io.WriteError(self.path, exc)
-                # after an error keep draining, or the sink's thread (and flush) would block
+                select.select([fd], [], [])
+                with self._lock:
+                    data = os.read(fd, _CHUNK)
+                    if not data:
+                        break
+                    if self.error is None:
+                        try:
+                            self._out.write(data)
+                        except OSError as exc:
+                            self.error = safe_io.WriteError(self.path, exc)
+                    # after an error keep draining, or the sink's thread (and flush) would block
+        finally:
+            os.close(fd)
+
+    def _drained(self) -> None:
+        """Wait until the copier has written everything in the pipe."""
+        while True:
+            with self._lock:
+                if _pending(self._read_fd) == 0:
+                    return
+            time.sleep(0.0005)
 
     def check(self) -> None:
         """Flush the stream into the file and fsync it; raise the first write error."""
         if self.error is None:
             self.rec.flush()
+            self._drained()
             try:
                 self._out.flush()
                 os.fsync(self._out.fileno())
@@ -108,6 +130,13 @@ class RrdFile:
         self._raise()
 
 
+def _pending(fd: int) -> int:
+    """Bytes waiting in the pipe ``fd``."""
+    buf = array.array("i", [0])
+    fcntl.ioctl(fd, termios.FIONREAD, buf, True)
+    return buf[0]
+
+
 def rerun_cli() -> str:
     """The rerun CLI of this environment (next to the interpreter), else the one on PATH."""
     here = Path(sys.executable).with_name("rerun")
@@ -130,7 +159,8 @@ def verify(path) -> Optional[str]:
 
 def repair(path, out=None) -> Path:
     """A verified copy of the (cut) recording ``path``: ``<stem>.repaired.rrd`` beside it,
-    or ``out``, with every chunk the file holds up to where it was cut.
+    or ``out`` (which may be ``path`` itself: it is replaced only by a verified copy),
+    with every chunk the file holds up to where it was cut.
 
     ``rerun rrd merge --continue-on-error`` reads up to the first damaged message and
     writes the chunks (compacted) with a footer.  RuntimeError when nothing can be read.
@@ -139,8 +169,6 @@ def repair(path, out=None) -> Path:
     if not path.is_file():
         raise FileNotFoundError(f"{path} does not exist")
     out = Path(out) if out is not None else path.with_name(f"{path.stem}.repaired.rrd")
-    if out.resolve() == path.resolve():
-        raise ValueError("the repaired copy must not overwrite the recording it is made from")
     tmp = out.with_name(f".{out.name}.tmp")
     res = _cli("rrd", "merge", "--continue-on-error", str(path), "-o", str(tmp))
     if res.returncode != 0 or not tmp.is_file():

@@ -53,7 +53,7 @@ def _repair_recording(job: dict) -> str:
     from cosim.rrd_io import repair
     try:
         repair(path, out=path)
-    except (OSError, RuntimeError):
+    except (OSError, RuntimeError, ValueError):
         pass     # a cut recording still loads up to its last block; --repair can try again
     return path.name
 
