@@ -14,6 +14,7 @@ from controller.common import ControllerParams
 from controller.reference import BUILTIN, FROM_INPUTS
 from cosim.master import Connection, CosimError, FmuInstance, Master
 from cosim.metrics import METRIC_KEYS, METRIC_SIGNALS, run_metrics, true_error
+from cosim.safe_io import WriteError
 from cosim.scenarios import Scenario
 from cosim.system import CONTROLLER, PLANT, closed_loop
 
@@ -201,6 +202,9 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
         res.status, res.error = "failed", error_text(exc)
         if running:
             res.steps, res.simulated_s = master.k, master.time
+            if isinstance(exc, WriteError):
+                res.error += (f"; the run stopped at t = {master.time:.6g} s (its recording holds the "
+                              f"blocks before: python cosim/run.py --repair FILE.rrd makes a verified copy)")
     finally:
         if bar is not None:
             bar.close()

@@ -21,6 +21,8 @@ _ctx = multiprocessing.get_context("fork")
 
 
 def _child(job: dict, conn, t_reached, shared_stop) -> None:
+    from cosim.sweeps.caseproc import die_with_parent
+    die_with_parent()         # a hard kill of run.py ends its runs too
     install_signal_handlers(shared_stop)
     try:
         res = run_one(**job, on_time=lambda t: setattr(t_reached, "value", t))

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 _LEN = struct.Struct("<Q")
+_START_TIMEOUT_S = 300.0       # a fresh child's imports, on a loaded machine
 _TIME = struct.Struct("<d")
 
 
@@ -62,6 +63,20 @@ class CaseProcess:
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
         self.proc = subprocess.Popen([sys.executable, "-m", "cosim.sweeps.caseproc", name],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+        # the imports of a fresh child are not its first case's time: wait for it to be ready
+        if self._reply(_START_TIMEOUT_S) is None:
+            self.stop()
+            raise RuntimeError(f"the case process did not start within {_START_TIMEOUT_S:g} s")
+
+    def _reply(self, timeout: float):
+        """The child's next message, or None if it died or said nothing within ``timeout`` s."""
+        fd = self.proc.stdout.fileno()
+        ready, _, _ = select.select([fd], [], [], timeout)
+        if not ready:
+            return None
+        head = _read_exact(fd, _LEN.size)
+        body = _read_exact(fd, _LEN.unpack(head)[0]) if head else None
+        return None if body is None else pickle.loads(body)
 
     def time_reached(self) -> float:
         return _TIME.unpack_from(self._clock, 0)[0] if self._clock is not None else 0.0
@@ -70,7 +85,10 @@ class CaseProcess:
         """{"row": row} of the case, or {"timeout": t_reached} / {"died": exit code, "t": t}."""
         if self.proc is None or self.proc.poll() is not None:
             self.stop()
-            self._start()
+            try:
+                self._start()
+            except RuntimeError:
+                return {"died": None, "t": 0.0}
         _TIME.pack_into(self._clock, 0, 0.0)
         try:
             _send(self.proc.stdin, request)
@@ -121,7 +139,8 @@ class CaseProcess:
             self._clock_path = None
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
+    """Have the kernel kill this process when its parent dies (Linux; elsewhere a no-op)."""
     try:
         import ctypes
         ctypes.CDLL(None).prctl(1, signal.SIGKILL)    # PR_SET_PDEATHSIG: Linux; elsewhere stdin EOF
@@ -130,7 +149,7 @@ def _die_with_parent() -> None:
 
 
 def _child(clock_path: str) -> int:
-    _die_with_parent()
+    die_with_parent()
     # the terminal's Ctrl-C goes to the whole group: the parent decides, and sends SIGTERM
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     from cosim import runner
@@ -141,6 +160,7 @@ def _child(clock_path: str) -> int:
     out = os.fdopen(os.dup(sys.stdout.fileno()), "wb")
     os.dup2(sys.stderr.fileno(), sys.stdout.fileno())    # stray prints must not corrupt the rows
     fd = sys.stdin.fileno()
+    _send(out, "ready")
     while True:
         head = _read_exact(fd, _LEN.size)
         if head is None:
