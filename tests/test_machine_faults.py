@@ -280,12 +280,14 @@ def test_sigkill_leaves_a_recording_that_reads_and_repairs(fmu_dir, run_py, tmp_
     assert rerun("rrd", "verify", fixed).returncode == 0
     t, v = read_series(fixed, "/signals/torque")
     # every block before the kill is there, step by step from the first
-    assert t[-1] >= BLOCK_S - 1e-9 and len(t) == round(t[-1] / 1e-3)
+    # (a row per step from t = 0: the blocks of 8000 rows end at t = 7.999 s, 15.999 s, ...)
+    assert len(t) >= 8000 and len(t) % 8000 == 0 and t[0] == 0.0 and len(t) == round(t[-1] / 1e-3) + 1
     full = tmp_path / "full"
-    assert run_py("--scenario", "paper-circle", "--controller", "asmc", "--stop-time", str(t[-1]),
+    assert run_py("--scenario", "paper-circle", "--controller", "asmc", "--stop-time", f"{len(t) * 1e-3:g}",
                   "--out", full).returncode == 0
     t_ref, v_ref = read_series(full / "paper-circle-asmc.rrd", "/signals/torque")
-    assert (t_ref == t).all() and (v_ref == v).all()
+    n = len(t)      # the same samples as a run that was not killed, bit for bit
+    assert (t_ref[:n] == t).all() and (v_ref[:n] == v).all()
 
 
 def test_repair_of_a_missing_file_is_a_usage_error(run_py, tmp_path):
