@@ -36,7 +36,8 @@ from cosim.runner import install_signal_handlers, stop_requested, stop_signal
 from cosim.sweeps.engines import (batch_size, cluster_workers, connect, run_dask, run_inprocess,
                                   start_local_cluster)
 from cosim.safe_io import WriteError, write_atomic
-from cosim.sweeps.results import (PARTS_DIR, RESULTS_FILE, STUDY_FILE, PartWriter, read_parts, read_statuses,
+from cosim.metrics import METRIC_KEYS
+from cosim.sweeps.results import (PARTS_DIR, RESULTS_FILE, STUDY_FILE, PartWriter, collect_parts, read_statuses,
                                   schema, study_info, write_info, write_results)
 from cosim.sweeps.study import DEFAULT_CASE_TIMEOUT_S, Study, load_study
 from cosim.sweeps.summary import format_summary, summarize
@@ -218,16 +219,16 @@ def run_main(argv: Sequence[str]) -> int:
         return usage_error(exc)
     study, out = plan.study, plan.out
     try:
-        ran, wall, error, rows, text = _run_and_save(plan)
+        ran, wall, error, n_rows, text = _run_and_save(plan)
     except WriteError as exc:
         print(f"error: {exc}. The study stopped; every case that finished before is saved in "
               f"{out / PARTS_DIR}; once it can be written, run the same command with --resume to finish",
               file=sys.stderr)
         return 1
-    missing = len(study.cases) - len(rows)
+    missing = len(study.cases) - n_rows
     print(text)
     rate = f" ({ran / wall:.2f} cases/s)" if ran and wall > 0 else ""
-    print(f"\n{ran} case(s) run in {wall:.1f} s{rate}; {len(rows)} of {len(study.cases)} cases in "
+    print(f"\n{ran} case(s) run in {wall:.1f} s{rate}; {n_rows} of {len(study.cases)} cases in "
           f"{out / RESULTS_FILE}",
           file=sys.stderr)
     if error:
@@ -244,9 +245,9 @@ def run_main(argv: Sequence[str]) -> int:
     return 0
 
 
-def _run_and_save(plan: _Plan) -> Tuple[int, float, Optional[str], List[dict], str]:
+def _run_and_save(plan: _Plan) -> Tuple[int, float, Optional[str], int, str]:
     """Run the plan's cases and write study.json, the parts, results.parquet and the summaries:
-    (cases run, their wall time, the error that stopped them, every row, the summary); WriteError when
+    (cases run, their wall time, the error that stopped them, rows saved, the summary); WriteError when
     one of these files cannot be written."""
     args, study, out = plan.args, plan.study, plan.out
     out.mkdir(parents=True, exist_ok=True)
@@ -264,10 +265,11 @@ def _run_and_save(plan: _Plan) -> Tuple[int, float, Optional[str], List[dict], s
         for s, h in old_handlers.items():
             signal.signal(s, h)
     # the rows come back from the part files only now: the driver holds no growing list
-    rows = [r for r in read_parts(out).values() if r["status"] != "interrupted"]
-    write_results(out, rows, rows_schema)
-    summary = summarize(rows, study.controllers)
+    table = collect_parts(out, rows_schema)
+    write_results(out, table, rows_schema)
+    # the summary needs only these columns of every row
+    summary = summarize(table.select(["controller", "status", *METRIC_KEYS]).to_pylist(), study.controllers)
     text = format_summary(summary)
     write_atomic(out / "summary.txt", text + "\n")
     write_atomic(out / "summary.md", format_summary(summary, markdown=True) + "\n")
-    return ran, wall, error, rows, text
+    return ran, wall, error, table.num_rows, text

@@ -13,7 +13,9 @@ import sys
 from pathlib import Path
 from typing import Dict, List
 
+import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from cosim.cli import UsageError
@@ -108,9 +110,29 @@ def read_parts(out: Path) -> Dict[int, dict]:
     return done
 
 
-def write_results(out: Path, rows: List[dict], schema: pa.Schema) -> Path:
-    return _write_table(Path(out) / RESULTS_FILE,
-                        pa.Table.from_pylist(sorted(rows, key=lambda r: r["case"]), schema=schema))
+def write_results(out: Path, rows, schema: pa.Schema) -> Path:
+    """results.parquet from ``rows``: a list of row dicts, or a table (collect_parts)."""
+    table = rows if isinstance(rows, pa.Table) else \
+        pa.Table.from_pylist(sorted(rows, key=lambda r: r["case"]), schema=schema)
+    return _write_table(Path(out) / RESULTS_FILE, table)
+
+
+def collect_parts(out: Path, schema: pa.Schema) -> pa.Table:
+    """The latest row of every case in the part files (later runs and batches win), without
+    the interrupted ones, sorted by case: one table, never a Python object per row."""
+    tables = []
+    for p in sorted((Path(out) / PARTS_DIR).glob("part-*.parquet")):
+        try:
+            tables.append(pq.read_table(p).cast(schema))
+        except Exception as exc:  # noqa: BLE001 - a damaged part only means re-running its cases
+            print(f"warning: ignoring unreadable {p}: {exc}", file=sys.stderr)
+    if not tables:
+        return schema.empty_table()
+    t = pa.concat_tables(tables)
+    case = t.column("case").to_numpy()
+    _, first_of_reversed = np.unique(case[::-1], return_index=True)     # sorted by case
+    t = t.take(len(case) - 1 - first_of_reversed)
+    return t.filter(pc.not_equal(t.column("status"), "interrupted"))
 
 
 def read_statuses(out: Path) -> Dict[int, str]:
