@@ -123,7 +123,7 @@ def collect_parts(out: Path, schema: pa.Schema) -> pa.Table:
     tables = []
     for p in sorted((Path(out) / PARTS_DIR).glob("part-*.parquet")):
         try:
-            tables.append(pq.read_table(p).cast(schema))
+            tables.append(_read(p).cast(schema))
         except Exception as exc:  # noqa: BLE001 - a damaged part only means re-running its cases
             print(f"warning: ignoring unreadable {p}: {exc}", file=sys.stderr)
     if not tables:
@@ -135,13 +135,20 @@ def collect_parts(out: Path, schema: pa.Schema) -> pa.Table:
     return t.filter(pc.not_equal(t.column("status"), "interrupted"))
 
 
+def _read(path: Path, columns=None) -> pa.Table:
+    # ParquetFile, not read_table: the latter goes through pyarrow.dataset, whose set-up
+    # alone costs the driver ~15 MB of memory
+    with pq.ParquetFile(path) as f:
+        return f.read(columns=columns)
+
+
 def read_statuses(out: Path) -> Dict[int, str]:
     """case -> status of its latest row in the part files: what --resume needs, and little
     memory (the rows themselves stay on disk until the end of the study)."""
     done: Dict[int, str] = {}
     for p in sorted((Path(out) / PARTS_DIR).glob("part-*.parquet")):
         try:
-            t = pq.read_table(p, columns=["case", "status"])
+            t = _read(p, columns=["case", "status"])
         except Exception as exc:  # noqa: BLE001 - a damaged part only means re-running its cases
             print(f"warning: ignoring unreadable {p}: {exc}", file=sys.stderr)
             continue
