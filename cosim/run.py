@@ -26,7 +26,7 @@ from cosim import scenarios as scn
 from cosim.cli import (METRIC_ROWS, UsageError, check_controllers, check_fmu_dir, check_out_dir,
                        default_fmu_dir, interrupted_exit_code, usage_error)
 from cosim.master import ORDERS
-from cosim.runner import RunResult, install_signal_handlers, run_one, stop_signal
+from cosim.runner import RunResult, install_signal_handlers, stop_signal
 from cosim.safe_io import WriteError, write_atomic
 from cosim.watchdog import DEFAULT_RUN_TIMEOUT_S, run_jobs
 
@@ -121,6 +121,11 @@ def _check_times(step: float, stop: float, where: str) -> None:
         raise UsageError(f"stop time {stop!r} s of {where} is not a whole number of steps of {step!r} s")
 
 
+def _check_timeout(timeout: float) -> None:
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise UsageError(f"--timeout {timeout!r} must be a positive number of seconds of wall time")
+
+
 def _check_period(period: Optional[float], step: float, where: str) -> None:
     if period is None:
         return
@@ -208,6 +213,7 @@ def _run_ssp(args) -> int:
             if sy.start != 0.0:
                 raise UsageError(f"{args.ssp} starts at {sy.start} s; only start time 0 is supported")
             _check_times(step, stop, str(args.ssp))
+            _check_timeout(args.timeout)
             check_out_dir(args.out)
         except UsageError as exc:
             return usage_error(exc)
@@ -224,11 +230,14 @@ def _run_ssp(args) -> int:
                       plant=dict(plant.parameters) if plant else {},
                       controller=dict(ctrl.parameters) if ctrl else {})
         args.out.mkdir(parents=True, exist_ok=True)
-        install_signal_handlers()
-        res = run_one(sc, kind(ctrl) if ctrl else "-", step=step, stop_time=stop,
-                      fmu_dir=sy.workdir, out_dir=args.out, order=args.order,
-                      progress=not args.no_progress and sys.stderr.isatty(), connect=args.connect,
-                      instances=sy.instances, connections=sy.connections, run_name=args.ssp.stem)
+        import multiprocessing
+        shared_stop = multiprocessing.get_context("fork").Value("i", 0)
+        install_signal_handlers(shared_stop)
+        job = dict(scenario=sc, controller=kind(ctrl) if ctrl else "-", step=step, stop_time=stop,
+                   fmu_dir=sy.workdir, out_dir=args.out, order=args.order,
+                   progress=not args.no_progress and sys.stderr.isatty(), connect=args.connect,
+                   instances=sy.instances, connections=sy.connections, run_name=args.ssp.stem)
+        [res] = run_jobs([job], 1, args.timeout, shared_stop)
     try:
         write_atomic(args.out / "metrics.json", json.dumps([res.as_json()], indent=2) + "\n")
     except WriteError as exc:
@@ -240,7 +249,7 @@ def _run_ssp(args) -> int:
           f"metrics.json in {args.out}/")
     if res.status == "interrupted":
         return interrupted_exit_code(stop_signal())
-    return 1 if res.status == "failed" else 0
+    return 1 if res.status in ("failed", "timeout") else 0
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -272,8 +281,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         check_out_dir(args.out)
         if args.fmu_dir is not None:
             check_fmu_dir(args.fmu_dir, controllers)
-        if not (math.isfinite(args.timeout) and args.timeout > 0):
-            raise UsageError(f"--timeout {args.timeout!r} must be a positive number of seconds")
+        _check_timeout(args.timeout)
         if args.jobs < 0:
             raise UsageError(f"--jobs {args.jobs} must be 0 (automatic) or a positive number")
     except UsageError as exc:

@@ -183,12 +183,12 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                 bar.set_postfix_str(f"{t / el:.1f}x real time" if el > 0 else "")
 
         running = True
-        ask = should_stop
-        if on_time is not None:
-            def ask():
-                on_time(master.time)
-                return should_stop()
-        res.steps = master.run(stop_time, on_block=on_block, block=block, should_stop=ask,
+        def told_then_asked():
+            on_time(master.time)
+            return should_stop()
+
+        res.steps = master.run(stop_time, on_block=on_block, block=block,
+                               should_stop=should_stop if on_time is None else told_then_asked,
                                on_progress=on_progress)
         res.simulated_s = master.time
         if recorder is not None:
