@@ -293,3 +293,76 @@ def test_sigkill_leaves_a_recording_that_reads_and_repairs(fmu_dir, run_py, tmp_
 def test_repair_of_a_missing_file_is_a_usage_error(run_py, tmp_path):
     proc = run_py("--repair", tmp_path / "nope.rrd")
     assert proc.returncode == 2 and f"--repair {tmp_path / 'nope.rrd'}: no such file" in proc.stderr
+
+
+# --- our own writer: the files rerun writes, a live viewer still fed ----------------------------
+def _synthetic(path: Path) -> None:
+    import numpy as np
+
+    from cosim.recording import RunRecorder
+    names = ["x", "y", "theta", "tau_R", "tau_L", "e_x", "e_y"]
+    t = np.arange(3000) * 1e-3
+    v = np.column_stack([np.sin(t * (i + 1)) for i in range(len(names))])
+    with RunRecorder(path, recording_id="w", signal_names=names, title="writer") as rec:
+        for s in range(0, len(t), 1000):
+            rec.log_block(t[s:s + 1000], v[s:s + 1000])
+
+
+class _RerunsOwnSink:
+    """The recorder's file sink before cosim/rrd_io.py: rerun's save()."""
+
+    def __init__(self, rec, path, blueprint=None, connect=None):
+        rec.save(Path(path), default_blueprint=blueprint)
+
+    def check(self):
+        pass
+
+    def close(self):
+        pass
+
+
+def test_own_writer_gives_the_file_rerun_writes_and_is_deterministic(tmp_path, monkeypatch):
+    import cosim.recording as recording
+    _synthetic(tmp_path / "ours.rrd")
+    _synthetic(tmp_path / "again.rrd")
+    monkeypatch.setattr(recording, "open_rrd", _RerunsOwnSink)
+    _synthetic(tmp_path / "rerun.rrd")
+    assert rerun("rrd", "verify", tmp_path / "ours.rrd").returncode == 0
+    assert rerun("rrd", "compare", tmp_path / "rerun.rrd", tmp_path / "ours.rrd").returncode == 0
+    assert rerun("rrd", "compare", tmp_path / "again.rrd", tmp_path / "ours.rrd").returncode == 0
+
+
+@pytest.mark.slow
+def test_connect_still_streams_to_a_live_viewer(run_py, tmp_path):
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    live = tmp_path / "live.rrd"
+    server = subprocess.Popen([RERUN, "--port", str(port), "--save", str(live)], env=ENV,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.1)
+        out = tmp_path / "out"
+        proc = run_py("--scenario", "paper-circle", "--controller", "asmc", "--stop-time", "3", "--out", out,
+                      "--connect", f"rerun+http://127.0.0.1:{port}/proxy")
+        assert proc.returncode == 0, proc.stderr
+        deadline = time.time() + 30      # the proxy writes what it got as it comes
+        want = read_series(out / "paper-circle-asmc.rrd", "/signals/torque")
+        while time.time() < deadline:
+            try:
+                got = read_series(live, "/signals/torque")
+                if len(got[0]) == len(want[0]):
+                    break
+            except Exception:  # noqa: BLE001 - not all there yet
+                pass
+            time.sleep(0.2)
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+    assert (got[0] == want[0]).all() and (got[1] == want[1]).all()
