@@ -50,10 +50,12 @@ class CaseProcess:
 
     def __init__(self):
         self.proc: Optional[subprocess.Popen] = None
+        self._ready = False
         self._clock = None
         self._clock_path: Optional[Path] = None
 
-    def _start(self) -> None:
+    def spawn(self) -> None:
+        """Start the child without waiting for it (its imports take ~1 s): run waits."""
         fd, name = tempfile.mkstemp(prefix="wmr_case_clock_")
         os.write(fd, b"\0" * mmap.PAGESIZE)
         self._clock = mmap.mmap(fd, mmap.PAGESIZE)
@@ -63,10 +65,7 @@ class CaseProcess:
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
         self.proc = subprocess.Popen([sys.executable, "-m", "cosim.sweeps.caseproc", name],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
-        # the imports of a fresh child are not its first case's time: wait for it to be ready
-        if self._reply(_START_TIMEOUT_S) is None:
-            self.stop()
-            raise RuntimeError(f"the case process did not start within {_START_TIMEOUT_S:g} s")
+        self._ready = False
 
     def _reply(self, timeout: float):
         """The child's next message, or None if it died or said nothing within ``timeout`` s."""
@@ -85,10 +84,13 @@ class CaseProcess:
         """{"row": row} of the case, or {"timeout": t_reached} / {"died": exit code, "t": t}."""
         if self.proc is None or self.proc.poll() is not None:
             self.stop()
-            try:
-                self._start()
-            except RuntimeError:
+            self.spawn()
+        if not self._ready:
+            # the imports of a fresh child are not its first case's time: wait for it to be ready
+            if self._reply(_START_TIMEOUT_S) != "ready":
+                self.stop()
                 return {"died": None, "t": 0.0}
+            self._ready = True
         _TIME.pack_into(self._clock, 0, 0.0)
         try:
             _send(self.proc.stdin, request)
@@ -131,6 +133,7 @@ class CaseProcess:
                 except OSError:
                     pass
             self.proc = None
+            self._ready = False
         if self._clock is not None:
             self._clock.close()
             self._clock = None

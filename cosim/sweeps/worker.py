@@ -84,6 +84,7 @@ def close_all() -> None:
     """Close every kept Master and case process of this process and remove its staged FMU files."""
     for p in _all_procs:
         p.stop()
+    _all_procs.clear()
     for masters in _all_masters:
         for m in list(masters.values()):
             try:
