@@ -177,6 +177,7 @@ def _case_process():
     p = getattr(_local, "proc", None)
     if p is None:
         p = _local.proc = CaseProcess()
+    if p not in _all_procs:      # again after close_all
         _all_procs.append(p)
     return p
 
