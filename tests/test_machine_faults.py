@@ -141,9 +141,11 @@ def test_write_atomic_leaves_no_part(tmp_path, monkeypatch):
 
 
 # --- full disk: sweeps -----------------------------------------------------------------------
-@pytest.mark.parametrize("what, free", [("part", 0), ("part", 1), ("results.parquet", 0), ("summary.md", 10)])
+@pytest.mark.parametrize("what, free, workers", [("study.json", 0, "1"), ("part", 0, "1"), ("part", 1, "1"),
+                                                 ("results.parquet", 0, "1"), ("summary.md", 10, "1"),
+                                                 pytest.param("part", 1, "2", marks=pytest.mark.slow)])
 def test_sweep_on_a_full_disk_stops_then_resumes_every_case_once(tmp_path, fmu_dir, monkeypatch, capsys,
-                                                                  what, free):
+                                                                  what, free, workers):
     spec = tmp_path / "s.toml"
     spec.write_text(CASE_SPEC)
     out = tmp_path / "out"
@@ -159,15 +161,17 @@ def test_sweep_on_a_full_disk_stops_then_resumes_every_case_once(tmp_path, fmu_d
         return FullDisk(0).open(path) if hit else open(path, "wb")
 
     monkeypatch.setattr(safe_io, "open_write", opener)
-    argv = ["--spec", spec, "--out", out, "--workers", "1", "--batch", "2", "--no-progress", "--fmu-dir", fmu_dir]
+    argv = ["--spec", spec, "--out", out, "--workers", workers, "--batch", "2", "--no-progress",
+            "--fmu-dir", fmu_dir]
     assert sweeps.main(list(map(str, argv))) == 1
     err = capsys.readouterr().err
     assert "Traceback" not in err
     assert "No space left on device" in err and "--resume" in err
     assert not list(out.rglob("*.tmp"))
-    if what == "part":
+    if what in ("part", "study.json"):
         assert not (out / "results.parquet").exists()
         assert len(list((out / "parts").glob("part-*.parquet"))) == free
+    assert f"could not write {out}/" in err
     monkeypatch.setattr(safe_io, "open_write", lambda p: open(p, "wb"))     # space freed
     assert sweeps.main(list(map(str, argv)) + ["--resume"]) == 0
     rows = pq.read_table(out / "results.parquet").to_pylist()
