@@ -77,14 +77,18 @@ class {cls}(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         if self._hangs and current_time >= {at}:
-            _time.sleep(3600.0)
+            {fault}
         return super().do_step(current_time, step_size)
 '''
 
 
-def hanging_fmus(src: Path, dst: Path, at: float = 0.5, m_G_above: float = 0.0) -> Path:
-    """The FMUs of ``src`` in ``dst``, with a WmrPlant.fmu that hangs in doStep from t = ``at`` s
-    in every run whose plant mass m_G (kg) is above ``m_G_above``."""
+FAULTS = {"hang": "_time.sleep(3600.0)", "crash": "import os; os._exit(3)"}
+
+
+def hanging_fmus(src: Path, dst: Path, at: float = 0.5, m_G_above: float = 0.0, fault: str = "hang") -> Path:
+    """The FMUs of ``src`` in ``dst``, with a WmrPlant.fmu that hangs in doStep (or, with
+    ``fault="crash"``, ends its process) from t = ``at`` s in every run whose plant mass
+    m_G (kg) is above ``m_G_above``."""
     dst.mkdir(parents=True, exist_ok=True)
     for f in src.glob("*.fmu"):
         if f.name != "WmrPlant.fmu":
@@ -97,7 +101,7 @@ def hanging_fmus(src: Path, dst: Path, at: float = 0.5, m_G_above: float = 0.0) 
             if item.filename == f"resources/{module}.py":
                 # appended: a second class of the same name, derived from the first, is the
                 # one the wrapper finds last in the module's globals
-                data += HANG_SCRIPT.format(cls="WmrPlant", at=at, m_G=m_G_above).encode()
+                data += HANG_SCRIPT.format(cls="WmrPlant", at=at, m_G=m_G_above, fault=FAULTS[fault]).encode()
                 zout.writestr(f"resources/{module}_hang.py", data)
                 continue
             if item.filename == "resources/slavemodule.txt":

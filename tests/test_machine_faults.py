@@ -234,6 +234,25 @@ def test_hung_case_times_out_and_the_study_goes_on(hanging, tmp_path, workers):
     assert "3 of 6" in (out / "summary.txt").read_text()
 
 
+@pytest.mark.slow
+def test_a_case_that_ends_its_process_is_failed_and_the_study_goes_on(fmu_dir, tmp_path):
+    crashing = hanging_fmus(fmu_dir, tmp_path / "crash", at=0.5, m_G_above=11.2, fault="crash")
+    spec = tmp_path / "s.toml"
+    spec.write_text(CASE_SPEC)
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(ROOT / "cosim" / "sweep.py"), "--spec", str(spec), "--out",
+                           str(out), "--workers", "1", "--no-progress", "--fmu-dir", str(crashing)],
+                          capture_output=True, text=True, timeout=300, env=ENV)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert [r["case"] for r in rows] == list(range(6))
+    for r in rows:
+        if r["plant.m_G"] > 11.2:
+            assert r["status"] == "failed" and "the case's process died (exit code 3) at t = 0.5 s" in r["error"]
+        else:
+            assert r["status"] == "ok" and r["simulated_s"] == 1.0
+
+
 def test_case_timeout_must_be_positive(tmp_path, capsys):
     spec = tmp_path / "s.toml"
     spec.write_text(CASE_SPEC.replace("[grid]", "case_timeout = -1\n[grid]"))
