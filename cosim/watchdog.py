@@ -4,7 +4,8 @@ An FMU that never returns from doStep cannot be stopped from inside its process:
 run is a forked process that reports its simulated time before every step; past
 ``timeout`` seconds of wall time the process is killed (with the FMUs in it), the run is
 recorded as ``timeout`` at the time it reached, its recording is repaired (the kill cut
-it before its footer) and the other runs go on.
+it before its footer) and the other runs go on.  A run whose process dies (a crash in an
+FMU) is recorded ``failed`` the same way.
 """
 from __future__ import annotations
 
@@ -87,8 +88,10 @@ def run_jobs(jobs: List[dict], n_workers: int, timeout: float, shared_stop=None,
                     job = jobs[i]
                     res = RunResult(job["scenario"].name, job["controller"], job["step"], job["stop_time"],
                                     status="failed", simulated_s=t_reached.value,
+                                    steps=int(round(t_reached.value / job["step"])),
                                     error=f"the run's process died (exit code {p.exitcode}) at t = "
-                                          f"{t_reached.value:.6g} s", metrics=dict.fromkeys(METRIC_KEYS))
+                                          f"{t_reached.value:.6g} s: a crash in an FMU or in Python",
+                                    metrics=dict.fromkeys(METRIC_KEYS), recording=_repair_recording(job))
             elif time.monotonic() - t0 > timeout:
                 p.kill()
                 p.join()

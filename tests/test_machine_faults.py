@@ -279,6 +279,23 @@ def test_run_py_timeout_kills_a_hung_run_and_keeps_a_valid_recording(hanging, ru
     assert "paper-circle/asmc timeout: timed out" in proc.stderr
 
 
+@pytest.mark.slow
+def test_run_py_run_whose_fmu_ends_its_process_is_failed_the_others_complete(fmu_dir, run_py, tmp_path):
+    crashing = hanging_fmus(fmu_dir, tmp_path / "crash", at=0.5, m_G_above=11.2, fault="crash")
+    heavy = tmp_path / "heavy.toml"       # the paper circle with a 12 kg robot: its runs crash
+    heavy.write_text((ROOT / "cosim" / "scenarios" / "paper-circle.toml").read_text().replace(
+        "[plant]\n", "[plant]\nm_G = 12.0\n"))
+    out = tmp_path / "out"
+    proc = run_py("--scenario", "paper-circle", "--scenario", heavy, "--controller", "asmc", "--stop-time", "1",
+                  "--fmu-dir", crashing, "--out", out)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
+    rows = {r["scenario"]: r for r in json.loads((out / "metrics.json").read_text())}
+    assert rows["paper-circle"]["status"] == "ok"
+    bad = rows["heavy"]
+    assert bad["status"] == "failed" and "the run's process died (exit code 3) at t = 0.5 s" in bad["error"]
+    assert rerun("rrd", "verify", out / bad["recording"]).returncode == 0
+
+
 # --- hard kill -----------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_sigkill_leaves_a_recording_that_reads_and_repairs(fmu_dir, run_py, tmp_path):
