@@ -313,15 +313,17 @@ def test_sigkill_leaves_a_recording_that_reads_and_repairs(fmu_dir, run_py, tmp_
     assert rerun("rrd", "verify", rrd).returncode != 0            # no footer
     stats = rerun("rrd", "stats", rrd)
     assert stats.returncode == 0 and "num_chunks" in stats.stdout  # still reads
+    t_cut, v_cut = read_series(rrd, "/signals/torque")             # and loads, up to its last block
     fix = run_py("--repair", rrd)
     assert fix.returncode == 0, fix.stderr
     fixed = out / "paper-circle-asmc.repaired.rrd"
     assert f"{fixed}: a verified copy" in fix.stdout
     assert rerun("rrd", "verify", fixed).returncode == 0
     t, v = read_series(fixed, "/signals/torque")
+    assert (t == t_cut).all() and (v == v_cut).all()                  # everything the cut file held
     # every block before the kill is there, step by step from the first
-    # (a row per step from t = 0: the blocks of 8000 rows end at t = 7.999 s, 15.999 s, ...)
-    assert len(t) >= 8000 and len(t) % 8000 == 0 and t[0] == 0.0 and len(t) == round(t[-1] / 1e-3) + 1
+    # (a row per step from t = 0, no gap: at least the first block of 8000 rows, to t = 7.999 s)
+    assert len(t) >= 8000 and t[0] == 0.0 and len(t) == round(t[-1] / 1e-3) + 1
     full = tmp_path / "full"
     assert run_py("--scenario", "paper-circle", "--controller", "asmc", "--stop-time", f"{len(t) * 1e-3:g}",
                   "--out", full).returncode == 0
