@@ -205,8 +205,8 @@ def test_sweep_on_a_full_tmpfs_then_resume(tmpfs, fmu_dir, tmp_path):
 # --- hung FMU ----------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def hanging(fmu_dir, tmp_path_factory):
-    """FMUs whose plant never returns from doStep from t = 0.5 s in runs with m_G > 11.2 kg."""
-    return hanging_fmus(fmu_dir, tmp_path_factory.mktemp("hang"), at=0.5, m_G_above=11.2)
+    """FMUs whose plant never returns from doStep from t = 0.5 s in runs with m_G > 11.7 kg."""
+    return hanging_fmus(fmu_dir, tmp_path_factory.mktemp("hang"), at=0.5, m_G_above=11.7)
 
 
 @pytest.mark.slow
@@ -216,22 +216,22 @@ def test_hung_case_times_out_and_the_study_goes_on(hanging, tmp_path, workers):
     spec.write_text(CASE_SPEC.replace('[grid]', 'case_timeout = 600.0\n[grid]'))
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, str(ROOT / "cosim" / "sweep.py"), "--spec", str(spec), "--out",
-                           str(out), "--workers", workers, "--batch", "2", "--case-timeout", "8",
+                           str(out), "--workers", workers, "--batch", "2", "--case-timeout", "6",
                            "--no-progress", "--fmu-dir", str(hanging)],
                           capture_output=True, text=True, timeout=300, env=ENV)
     assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
     rows = pq.read_table(out / "results.parquet").to_pylist()
     assert [r["case"] for r in rows] == list(range(6))
     status = {r["plant.m_G"]: r["status"] for r in rows}
-    assert status == {10.0: "ok", 10.5: "ok", 11.0: "ok", 11.5: "timeout", 12.0: "timeout", 12.5: "timeout"}
+    assert status == {10.0: "ok", 10.5: "ok", 11.0: "ok", 11.5: "ok", 12.0: "timeout", 12.5: "timeout"}
     for r in rows:
         if r["status"] == "timeout":
             # killed at the step it hung in: t = 0.5 s, 500 steps of 1 ms
-            assert r["simulated_s"] == 0.5 and r["steps"] == 500 and r["wall_s"] == 8.0
-            assert "after 8 s of wall time" in r["error"] and "t = 0.5 s" in r["error"]
+            assert r["simulated_s"] == 0.5 and r["steps"] == 500 and r["wall_s"] == 6.0
+            assert "after 6 s of wall time" in r["error"] and "t = 0.5 s" in r["error"]
         else:
             assert r["simulated_s"] == 1.0
-    assert "3 of 6" in (out / "summary.txt").read_text()
+    assert "2 of 6" in (out / "summary.txt").read_text()
 
 
 @pytest.mark.slow
@@ -268,7 +268,7 @@ def test_case_timeout_must_be_positive(tmp_path, capsys):
 def test_run_py_timeout_kills_a_hung_run_and_keeps_a_valid_recording(hanging, run_py, tmp_path):
     out = tmp_path / "out"
     proc = run_py("--scenario", "paper-circle", "--stop-time", "2", "--set", "plant.m_G=12",
-                  "--timeout", "15", "--fmu-dir", hanging, "--out", out)   # 15 s: on a loaded machine too
+                  "--timeout", "8", "--fmu-dir", hanging, "--out", out)   # 8 s: FMU loading counts, on a loaded machine too
     assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
     rows = {r["controller"]: r for r in json.loads((out / "metrics.json").read_text())}
     assert set(rows) == {"asmc", "dosm"}
