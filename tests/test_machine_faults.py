@@ -130,6 +130,17 @@ def test_metrics_json_that_cannot_be_written_keeps_the_old_one(tmp_path, fmu_dir
     assert rerun("rrd", "verify", out / "paper-circle-asmc.rrd").returncode == 0
 
 
+def test_comparison_recording_that_cannot_be_written(tmp_path, fmu_dir, monkeypatch, capsys):
+    out = tmp_path / "out"
+    monkeypatch.setattr(safe_io, "open_write", FullDisk(0, match=lambda p: p.name.startswith("compare-")).open)
+    assert run_main(["--scenario", "paper-circle", "--stop-time", "0.5", "--fmu-dir", fmu_dir, "--out", out]) == 1
+    err = capsys.readouterr().err
+    assert f"error: could not write {out / 'compare-paper-circle.rrd'}: No space left on device" in err
+    rows = json.loads((out / "metrics.json").read_text())        # written before, whole
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert rerun("rrd", "verify", out / "paper-circle-asmc.rrd", out / "paper-circle-dosm.rrd").returncode == 0
+
+
 def test_write_atomic_leaves_no_part(tmp_path, monkeypatch):
     target = tmp_path / "summary.txt"
     target.write_text("old\n")
