@@ -382,7 +382,10 @@ class RunRecorder:
         # the moving reference point: at <root>/world/target, at ``target`` if given, none if None
         self._ref = [idx["x_Z"], idx["y_Z"]] if target is not None and {"x_Z", "y_Z"} <= idx.keys() else None
         self._target_path = target or f"{self._root}/world/target"
-        self._chunk_rows = (0 if connect else CHUNK_ROWS) if chunk_rows is None else int(chunk_rows)
+        # a file of our own is written block by block (the master's blocks): a kill or a full
+        # disk then loses at most one block; a comparison, written from memory, takes CHUNK_ROWS
+        self._chunk_rows = (0 if connect or rec is None else CHUNK_ROWS) if chunk_rows is None \
+            else int(chunk_rows)
         self._buf_t: List[np.ndarray] = []
         self._buf_v: List[np.ndarray] = []
         self._buffered = 0
@@ -400,15 +403,13 @@ class RunRecorder:
         self.label = (robot or {}).get("label") or _title_of(controller, prefix.upper() or "robot")
         run = _Run(self._root, self.label, self.family, self.fields)
         bp = _blueprint([run], compare=False, title=title) if blueprint else None
+        self._file = None
         if rec is None:
             if path is None:
                 raise ValueError("give a path or a recording stream")
             rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
-            if connect:
-                # tee: the file always, and a running viewer at ``connect`` to watch live
-                rec.set_sinks(rr.FileSink(str(path)), rr.GrpcSink(connect), default_blueprint=bp)
-            else:
-                rec.save(Path(path), default_blueprint=bp)   # before any data, as save() requires
+            # the file always (through our writer), and a running viewer at ``connect`` to watch live
+            self._file = open_rrd(rec, path, bp, connect)
         elif bp is not None:
             rec.send_blueprint(bp, make_active=False, make_default=True)
         self.rec = rec
@@ -437,6 +438,8 @@ class RunRecorder:
         self.rows += len(t)
         if self._buffered >= self._chunk_rows:
             self._write()
+            if self._file is not None:
+                self._file.check()   # a write error stops the run within this block
 
     def _column(self, v: np.ndarray, name: str) -> np.ndarray:
         if name in DERIVED:
@@ -496,7 +499,9 @@ class RunRecorder:
                 self.rec.flush()
         finally:
             if self._owns_rec:
-                self.rec.disconnect()   # flushes, then writes the footer and closes the file
+                self.rec.disconnect()   # flushes, then writes the footer
+                if self._file is not None:
+                    self._file.close()
             else:
                 self.rec.flush()
 
@@ -505,6 +510,14 @@ class RunRecorder:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def open_rrd(rec: rr.RecordingStream, path, blueprint=None, connect: Optional[str] = None):
+    """``rec``'s file sink at ``path`` (cosim/rrd_io.py: write errors raised in our code),
+    teed to a viewer at ``connect``."""
+    from cosim.rrd_io import RrdFile
+    return RrdFile(rec, path, default_blueprint=blueprint,
+                   sinks=(rr.GrpcSink(connect),) if connect else ())
 
 
 def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.ndarray]],
@@ -526,7 +539,7 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
         s for s in SHARED
         if all(s in run for run in runs.values()) and len({len(run[s]) for run in runs.values()}) == 1
         and all(np.array_equal(run[s], next(iter(runs.values()))[s]) for run in runs.values()))
-    rec.save(Path(path), default_blueprint=_blueprint(plan, compare=True, shared=shared))
+    file = open_rrd(rec, path, _blueprint(plan, compare=True, shared=shared))
     try:
         _log_world_frame(rec, "/world")
         if reference_xy is not None:
@@ -548,12 +561,15 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
                 step = rr_run._chunk_rows or max(len(t), 1)
                 for k in range(0, len(t), step):
                     rr_run.log_block(t[k:k + step], values[k:k + step])
+                    file.check()
                 lo, hi = np.minimum(lo, rr_run._lo), np.maximum(hi, rr_run._hi)
         if np.all(np.isfinite(lo)):
             _log_grid(rec, "/world", lo - 1.0, hi + 1.0)
         rec.flush()
+        file.check()
     finally:
         rec.disconnect()
+        file.close()
 
 
 # --- reading back ---------------------------------------------------------------------------------

@@ -259,13 +259,14 @@ def test_trail_is_every_sample_in_segments(tmp_path):
 
 def test_chunks_follow_chunk_rows(tmp_path):
     path = tmp_path / "c.rrd"
-    write(path, ASMC_NAMES, blocks=(500, 500, 500))   # default: one write at close
+    # a file of its own: every block as it comes (a kill or a full disk loses one block at most)
+    write(path, ASMC_NAMES, blocks=(500, 500, 500))
     sizes = [c.num_rows for c in chunks(path) if c.entity_path == "/signals" and not c.is_static]
-    assert sizes == [1500]
-    path2 = tmp_path / "c2.rrd"
-    write(path2, ASMC_NAMES, blocks=(500, 500, 500), chunk_rows=0)   # as with --connect: every block
-    sizes = [c.num_rows for c in chunks(path2) if c.entity_path == "/signals" and not c.is_static]
     assert sizes == [500, 500, 500]
+    path2 = tmp_path / "c2.rrd"
+    write(path2, ASMC_NAMES, blocks=(500, 500, 500), chunk_rows=1 << 16)   # as a comparison: buffered
+    sizes = [c.num_rows for c in chunks(path2) if c.entity_path == "/signals" and not c.is_static]
+    assert sizes == [1500]
     np.testing.assert_array_equal(read_signals(path, ["tau_R"])[1]["tau_R"], read_signals(path2, ["tau_R"])[1]["tau_R"])
 
 

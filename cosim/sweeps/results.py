@@ -9,16 +9,18 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Dict, List
 
+import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from cosim.cli import UsageError
 from cosim.metrics import METRIC_KEYS
+from cosim.safe_io import write_atomic
 
 BASE_COLUMNS = ("case", "point", "sample", "controller", "seed")
 RESULT_COLUMNS = ("status", "error", "steps", "simulated_s", "wall_s", "worker")
@@ -49,7 +51,12 @@ def study_info(study, fmus: dict) -> dict:
 
 
 def write_info(out: Path, info: dict) -> None:
-    (Path(out) / STUDY_FILE).write_text(json.dumps(info, indent=1) + "\n")
+    write_atomic(Path(out) / STUDY_FILE, json.dumps(info, indent=1) + "\n")
+
+
+def _write_table(path: Path, table: pa.Table) -> Path:
+    """``table`` as Parquet at ``path``, atomically; WriteError naming ``path`` on failure."""
+    return write_atomic(path, lambda f: pq.write_table(table, f))
 
 
 def read_info(out: Path) -> dict:
@@ -89,9 +96,7 @@ class PartWriter:
             return
         self.seq += 1
         path = self.dir / f"part-{self.run:04d}-{self.seq:06d}.parquet"
-        tmp = path.with_suffix(".tmp")
-        pq.write_table(pa.Table.from_pylist(rows, schema=self.schema), tmp)
-        os.replace(tmp, path)
+        _write_table(path, pa.Table.from_pylist(rows, schema=self.schema))
 
 
 def read_parts(out: Path) -> Dict[int, dict]:
@@ -108,12 +113,50 @@ def read_parts(out: Path) -> Dict[int, dict]:
     return done
 
 
-def write_results(out: Path, rows: List[dict], schema: pa.Schema) -> Path:
-    path = Path(out) / RESULTS_FILE
-    tmp = path.with_suffix(".tmp")
-    pq.write_table(pa.Table.from_pylist(sorted(rows, key=lambda r: r["case"]), schema=schema), tmp)
-    os.replace(tmp, path)
-    return path
+def write_results(out: Path, rows, schema: pa.Schema) -> Path:
+    """results.parquet from ``rows``: a list of row dicts, or a table (collect_parts)."""
+    table = rows if isinstance(rows, pa.Table) else \
+        pa.Table.from_pylist(sorted(rows, key=lambda r: r["case"]), schema=schema)
+    return _write_table(Path(out) / RESULTS_FILE, table)
+
+
+def collect_parts(out: Path, schema: pa.Schema) -> pa.Table:
+    """The latest row of every case in the part files (later runs and batches win), without
+    the interrupted ones, sorted by case: one table, never a Python object per row."""
+    tables = []
+    for p in sorted((Path(out) / PARTS_DIR).glob("part-*.parquet")):
+        try:
+            tables.append(_read(p).cast(schema))
+        except Exception as exc:  # noqa: BLE001 - a damaged part only means re-running its cases
+            print(f"warning: ignoring unreadable {p}: {exc}", file=sys.stderr)
+    if not tables:
+        return schema.empty_table()
+    t = pa.concat_tables(tables)
+    case = t.column("case").to_numpy()
+    _, first_of_reversed = np.unique(case[::-1], return_index=True)     # sorted by case
+    t = t.take(len(case) - 1 - first_of_reversed)
+    return t.filter(pc.not_equal(t.column("status"), "interrupted"))
+
+
+def _read(path: Path, columns=None) -> pa.Table:
+    # ParquetFile, not read_table: the latter goes through pyarrow.dataset, whose set-up
+    # alone costs the driver ~15 MB of memory
+    with pq.ParquetFile(path) as f:
+        return f.read(columns=columns)
+
+
+def read_statuses(out: Path) -> Dict[int, str]:
+    """case -> status of its latest row in the part files: what --resume needs, and little
+    memory (the rows themselves stay on disk until the end of the study)."""
+    done: Dict[int, str] = {}
+    for p in sorted((Path(out) / PARTS_DIR).glob("part-*.parquet")):
+        try:
+            t = _read(p, columns=["case", "status"])
+        except Exception as exc:  # noqa: BLE001 - a damaged part only means re-running its cases
+            print(f"warning: ignoring unreadable {p}: {exc}", file=sys.stderr)
+            continue
+        done.update(zip(t.column("case").to_pylist(), t.column("status").to_pylist()))
+    return done
 
 
 def read_results(out: Path) -> List[dict]:
