@@ -51,7 +51,10 @@ def true_error(t: np.ndarray, x_true: np.ndarray, y_true: np.ndarray, trajectory
     """
     from controller.reference import BUILTIN
     fn = BUILTIN[trajectory]
-    ref = np.array([fn(ti)[:2] for ti in np.asarray(t, dtype=float).tolist()]).reshape(-1, 2)
+    t = np.asarray(t, dtype=float)
+    ref = np.empty((len(t), 2))
+    for k in range(0, len(t), 8192):    # a block at a time: a list of tuples per sample costs ~100 B each
+        ref[k:k + 8192] = [fn(ti)[:2] for ti in t[k:k + 8192].tolist()]
     return ref[:, 0] - x_true, ref[:, 1] - y_true
 
 

@@ -304,14 +304,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return usage_error(exc)
 
     fmu_dir = args.fmu_dir
-    if fmu_dir is None:
-        from fmu_src.build import Fmi3Unavailable, default_out, ensure_fmus
-        fmu_dir = default_out(args.fmi)
-        try:
+    from fmu_src.build import Fmi3Unavailable, default_out, ensure_fmus, wrapper
+    try:
+        # FMI 3.0 FMUs run pythonfmu3 in this interpreter, whoever built them: check it first
+        wrapper(args.fmi)
+        if fmu_dir is None:
+            fmu_dir = default_out(args.fmi)
             ensure_fmus(fmu_dir, fmi=args.fmi)
-        except Fmi3Unavailable as exc:
-            print(f"error: --fmi 3: {exc}", file=sys.stderr)
-            return 2
+    except Fmi3Unavailable as exc:
+        print(f"error: --fmi 3: {exc}", file=sys.stderr)
+        return 2
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     import multiprocessing

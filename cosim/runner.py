@@ -81,6 +81,15 @@ def reference_path(trajectory: int, t0: float, t1: float, n: int = 2000) -> Opti
     return np.array([fn(t)[:2] for t in np.linspace(t0, t1, n)])
 
 
+def metric_signals(names, trajectory: int) -> List[str]:
+    """The signals metrics_of needs of a run with outputs ``names``: the torques and the true
+    pose, or, without the truth or a built-in curve, the reference output and measured pose.
+    (A run keeps these whole in memory: 4 columns, 32 MB for 600 s at 1 ms.)"""
+    truth = trajectory != FROM_INPUTS and {"x_true", "y_true"} <= set(names)
+    keep = ("tau_R", "tau_L") + (("x_true", "y_true") if truth else ("x_Z", "y_Z", "x", "y"))
+    return [n for n in METRIC_SIGNALS if n in keep and n in names]
+
+
 def metrics_of(arrays: Dict[str, np.ndarray], trajectory: int, step: float,
                plant_params: Dict) -> Dict[str, Optional[float]]:
     """Every metric of a run's arrays: the error of the TRUE pose against the reference
@@ -130,7 +139,8 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
     should_stop = should_stop or stop_requested
     # the controller's period is the Master's, not an FMU parameter: part of the key
     key = (controller, str(fmu_dir), step, order, scenario.controller_period)
-    cols: Dict[str, List[np.ndarray]] = {}
+    cols: Dict[str, np.ndarray] = {}
+    filled = [0]
     recorder = None
     bar = None
     t_wall = time.perf_counter()
@@ -149,7 +159,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                 masters[key] = master
             master.initialize()
         names = [s.split(".", 1)[1] for s in master.signal_names]
-        wanted = names if keep_arrays else [n for n in METRIC_SIGNALS if n in names]
+        wanted = names if keep_arrays else metric_signals(names, trajectory)
         idx = {n: names.index(n) for n in wanted}
         if out_dir is not None:
             from cosim.recording import RunRecorder, robot_geometry
@@ -160,13 +170,16 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                                    reference_xy=reference_path(trajectory, 0.0, stop_time),
                                    title=f"{scenario.name} / {controller}", connect=connect)
             res.recording = path.name  # relative to the output folder
-        cols = {n: [] for n in wanted}
-        cols["time"] = []
+        # preallocated for the whole run: no list of blocks to concatenate (twice the memory)
+        n_rows = int(round(stop_time / step)) + 1
+        cols = {n: np.empty(n_rows) for n in ["time", *wanted]}
 
         def on_block(times, rows):
-            cols["time"].append(times.copy())
+            j, k = filled[0], filled[0] + len(times)
+            cols["time"][j:k] = times
+            filled[0] = k
             for n, i in idx.items():
-                cols[n].append(rows[:, i].copy())
+                cols[n][j:k] = rows[:, i]
             if recorder is not None:
                 recorder.log_block(times, rows)
 
@@ -218,8 +231,8 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                 del masters[key]
             master.close()
         res.wall_s = time.perf_counter() - t_wall
-    if cols.get("time"):
-        arrays = {n: np.concatenate(v) for n, v in cols.items() if v}
+    if filled[0]:
+        arrays = {n: v[:filled[0]] for n, v in cols.items()}
         if res.simulated_s == 0.0:
             res.simulated_s = float(arrays["time"][-1])
         present = [n for n in METRIC_SIGNALS if n in arrays]

@@ -85,7 +85,7 @@ def source_files(fmi: int = 2):
     return files
 
 
-def _wrapper(fmi: int):
+def wrapper(fmi: int):
     """The wrapper package of an FMI version (pythonfmu, pythonfmu3), or Fmi3Unavailable."""
     import importlib
     name = FLAVOURS[fmi].wrapper
@@ -101,7 +101,7 @@ def _wrapper(fmi: int):
 def source_hash(fmi: int = 2) -> str:
     """Hash of the bundled sources, the shim and this build script (10 hex digits)."""
     fl = FLAVOURS[fmi]
-    h = hashlib.sha256(f"{fl.wrapper} {_wrapper(fmi).__version__}".encode())
+    h = hashlib.sha256(f"{fl.wrapper} {wrapper(fmi).__version__}".encode())
     # the shim records the building Python: another interpreter makes other FMUs
     h.update(repr(sorted(python_facts().items())).encode())
     shim = [ROOT / "fmu_src" / fl.shim, ROOT / "fmu_src" / "python_loader.h"]
@@ -191,7 +191,7 @@ def compile_status_shim(dest: Path, python: Optional[dict] = None, fmi: int = 2)
                      f"#define WMR_PYTHONHOME {_c_string(py['home'])}\n")
     include = []
     if fmi == 3:
-        headers = Path(_wrapper(3).__file__).parent / "pythonfmu-export" / "src" / "fmi"
+        headers = Path(wrapper(3).__file__).parent / "pythonfmu-export" / "src" / "fmi"
         if not (headers / "fmi3Functions.h").is_file():
             print(f"warning: no FMI 3.0 headers in {headers}: the FMI 3.0 FMUs keep pythonfmu3's "
                   "wrapper, which cannot report fmi3Error", file=sys.stderr)
@@ -238,7 +238,7 @@ def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2) -> dict:
 
     FMI 3.0 without pythonfmu3 installed: Fmi3Unavailable, saying how to install it."""
     fl = FLAVOURS[fmi]
-    _wrapper(fmi)
+    wrapper(fmi)
     if fmi == 2:
         from pythonfmu.builder import FmuBuilder
         options = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
