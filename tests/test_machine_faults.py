@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import shutil
 import subprocess
 import sys
 import time
@@ -51,12 +52,13 @@ def run_main(argv):
 
 @pytest.fixture
 def tmpfs(tmp_path):
-    """A 2 MB tmpfs, mounted for this test (root only)."""
+    """A 4 MB tmpfs, mounted for this test (root only): room for the static part and one
+    recording block (~2.3 MB of every signal at 1 ms), not for the run."""
     if os.geteuid() != 0:
         pytest.skip("mounting a small tmpfs needs root; the FullDisk tests cover the same code anywhere")
     mnt = tmp_path / "small"
     mnt.mkdir()
-    res = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mnt)],
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=4m", "tmpfs", str(mnt)],
                          capture_output=True, text=True)
     if res.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {res.stderr.strip()}")
@@ -202,7 +204,7 @@ def test_sweep_on_a_full_tmpfs_then_resume(tmpfs, fmu_dir, tmp_path):
     spec.write_text(CASE_SPEC)
     out = tmpfs / "study"
     filler = tmpfs / "filler"
-    filler.write_bytes(b"\0" * (2 * 1024 * 1024 - 64 * 1024))   # leaves room for study.json only
+    filler.write_bytes(b"\0" * (shutil.disk_usage(tmpfs).free - 64 * 1024))   # room for study.json only
     argv = [sys.executable, str(ROOT / "cosim" / "sweep.py"), "--spec", str(spec), "--out", str(out),
             "--workers", "1", "--batch", "1", "--no-progress", "--fmu-dir", str(fmu_dir)]
     proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, env=ENV)
