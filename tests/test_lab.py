@@ -255,3 +255,26 @@ def test_same_seed_same_recording_other_seed_another(run_py, tmp_path):
                            capture_output=True, text=True, env=env_ci)
     assert same.returncode == 0, same.stderr
     assert other.returncode != 0
+
+
+def test_saturated_fraction_counts_steps_with_either_wheel_at_the_limit():
+    from cosim.metrics import saturated_fraction
+    tau_R = np.array([20.0, -19.9, 5.0, -20.0, 0.0])
+    tau_L = np.array([0.0, 0.0, -21.0, 0.0, 19.99])
+    assert saturated_fraction(tau_R, tau_L, 20.0) == 3 / 5        # rows 0, 2, 3 (>= limit)
+    assert saturated_fraction(tau_R, tau_L, 0.0) == 0.0           # no limit
+    assert saturated_fraction(tau_R[:0], tau_L[:0], 20.0) == 0.0  # no samples
+    assert saturated_fraction(tau_R, tau_L, 19.99) == 4 / 5
+
+
+def test_true_error_is_the_reference_minus_the_true_position():
+    from controller.reference import CIRCLE, circle
+    from cosim.metrics import true_error
+    t = np.array([0.0, 1.25, 20000.5])                            # a block boundary is crossed below
+    x, y = np.array([1.0, 2.0, -3.0]), np.array([0.5, -1.0, 4.0])
+    ex, ey = true_error(t, x, y, CIRCLE)
+    for k in range(3):
+        assert (ex[k], ey[k]) == (circle(t[k])[0] - x[k], circle(t[k])[1] - y[k])
+    tt = np.arange(20000) * 1e-3
+    ex, ey = true_error(tt, np.zeros_like(tt), np.zeros_like(tt), CIRCLE)
+    assert ex[-1] == circle(tt[-1])[0] and ey[9000] == circle(tt[9000])[1]
