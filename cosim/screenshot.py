@@ -22,6 +22,7 @@ import os
 import select
 import shutil
 import socket
+import signal
 import subprocess
 import sys
 import tempfile
@@ -108,17 +109,22 @@ def serve_folder(folder: Path) -> Iterator[int]:
 
 @contextlib.contextmanager
 def _process(cmd, what: str, **kw) -> Iterator[subprocess.Popen]:
-    proc = subprocess.Popen(cmd, **kw)
+    # a group of its own: the venv's ``rerun`` is a Python script that starts the real binary
+    # as its child, which must end with it (terminating the script alone left it running)
+    proc = subprocess.Popen(cmd, start_new_session=True, **kw)
     try:
         yield proc
     finally:
-        if proc.poll() is None:
-            proc.terminate()
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                break
             try:
                 proc.wait(timeout=5)
+                break
             except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(timeout=5)
+                continue
 
 
 @contextlib.contextmanager

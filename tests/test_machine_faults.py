@@ -397,7 +397,8 @@ def test_connect_still_streams_to_a_live_viewer(run_py, tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     live = tmp_path / "live.rrd"
-    server = subprocess.Popen([RERUN, "--port", str(port), "--save", str(live)], env=ENV,
+    # its own process group: the venv's rerun script starts the viewer binary as a child
+    server = subprocess.Popen([RERUN, "--port", str(port), "--save", str(live)], env=ENV, start_new_session=True,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.time() + 60
@@ -421,6 +422,6 @@ def test_connect_still_streams_to_a_live_viewer(run_py, tmp_path):
                 pass
             time.sleep(0.2)
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=30)
     assert (got[0] == want[0]).all() and (got[1] == want[1]).all()
