@@ -47,6 +47,17 @@ def interrupted_exit_code(sig: Optional[int]) -> int:
     return 128 + signal.SIGTERM if sig == signal.SIGTERM else 128 + signal.SIGINT
 
 
+def check_controller_period(period: Optional[float], step: float, where: str) -> None:
+    """UsageError unless ``period`` (s) is None or a whole multiple of ``step`` (s)."""
+    if period is None:
+        return
+    from cosim.master import period_factor
+    try:
+        period_factor(period, step)
+    except ValueError as exc:
+        raise UsageError(f"{where}: controller_period: {exc}") from None
+
+
 def check_out_dir(out: Path) -> None:
     """UsageError unless ``out`` is a writable folder or can be made one."""
     out = Path(out)

@@ -244,18 +244,25 @@ def check_fmu_file(path: Path):
     return md
 
 
+def period_factor(per, step: float) -> int:
+    """m with per = m * step (s); ValueError saying what is allowed otherwise."""
+    if not (isinstance(per, (int, float)) and math.isfinite(per) and per > 0.0):
+        raise ValueError(f"period {per!r} must be a positive number of seconds")
+    m = round(per / step)
+    if m < 1 or abs(m * step - per) > 1e-9 * max(per, step):
+        raise ValueError(f"period {per!r} s is not a whole multiple (>= 1) of the base step {step!r} s: "
+                         f"allowed are {step!r}, {2 * step!r}, {3 * step!r} ...")
+    return int(m)
+
+
 def decimation_factor(inst: FmuInstance, step: float) -> int:
     """m with period = m * step for an instance (1 without a period); ValueError otherwise."""
     if inst.period is None:
         return 1
-    per = inst.period
-    if not (isinstance(per, (int, float)) and math.isfinite(per) and per > 0.0):
-        raise ValueError(f"FMU '{inst.name}': period {per!r} must be a positive number of seconds")
-    m = round(per / step)
-    if m < 1 or abs(m * step - per) > 1e-9 * max(per, step):
-        raise ValueError(f"FMU '{inst.name}': period {per!r} s is not a whole multiple (>= 1) of "
-                         f"the base step {step!r} s: allowed are {step!r}, {2 * step!r}, {3 * step!r} ...")
-    return int(m)
+    try:
+        return period_factor(inst.period, step)
+    except ValueError as exc:
+        raise ValueError(f"FMU '{inst.name}': {exc}") from None
 
 
 class Master:

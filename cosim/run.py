@@ -24,8 +24,8 @@ from typing import List, Optional, Sequence
 
 from controller import registry
 from cosim import scenarios as scn
-from cosim.cli import (METRIC_ROWS, UsageError, check_controllers, check_fmu_dir, check_out_dir,
-                       default_fmu_dir, interrupted_exit_code, usage_error)
+from cosim.cli import (METRIC_ROWS, UsageError, check_controller_period, check_controllers, check_fmu_dir,
+                       check_out_dir, interrupted_exit_code, usage_error)
 from cosim.master import ORDERS
 from cosim.runner import RunResult, install_signal_handlers, stop_signal
 from cosim.safe_io import WriteError, write_atomic
@@ -127,16 +127,6 @@ def _check_times(step: float, stop: float, where: str) -> None:
 def _check_timeout(timeout: float) -> None:
     if not (math.isfinite(timeout) and timeout > 0):
         raise UsageError(f"--timeout {timeout!r} must be a positive number of seconds of wall time")
-
-
-def _check_period(period: Optional[float], step: float, where: str) -> None:
-    if period is None:
-        return
-    from cosim.master import FmuInstance, decimation_factor
-    try:
-        decimation_factor(FmuInstance("controller", Path("-"), period=period), step)
-    except ValueError as exc:
-        raise UsageError(f"controller_period of {where}: {exc}".replace("FMU 'controller': ", "")) from None
 
 
 def _check_fmu_versions(fmu_dir: Path, controllers: Sequence[str], fmi: int) -> None:
@@ -292,7 +282,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             _check_times(step, stop, f"scenario {sc.name}")
             if args.controller_period is not None:
                 sc.controller_period = args.controller_period
-            _check_period(sc.controller_period, step, f"scenario {sc.name}")
+            check_controller_period(sc.controller_period, step, f"scenario {sc.name}")
         check_out_dir(args.out)
         if args.fmu_dir is not None:
             check_fmu_dir(args.fmu_dir, controllers)

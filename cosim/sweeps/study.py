@@ -54,7 +54,7 @@ import numpy as np
 
 from controller import registry
 from cosim import scenarios as scn
-from cosim.cli import UsageError, check_controllers
+from cosim.cli import UsageError, check_controller_period, check_controllers
 from cosim.master import ORDERS
 from cosim.metrics import METRIC_KEYS
 from cosim.sweeps.results import BASE_COLUMNS, RESULT_COLUMNS
@@ -304,14 +304,8 @@ def load_study(path: Path) -> Study:
     if step > stop or abs(n * step - stop) > 1e-9 * max(1.0, stop):
         raise UsageError(f"{w}: stop_time {stop!r} s is not a whole number (>= 1) of steps of {step!r} s")
     period = data.get("controller_period", sc.controller_period)
-    if period is not None:
-        from cosim.master import FmuInstance, decimation_factor
-        try:
-            decimation_factor(FmuInstance("controller", Path("-"), period=period), step)
-        except ValueError as exc:
-            # the master's message starts "FMU 'controller': "; the study names the key itself
-            raise UsageError(f"{w}: controller_period: {str(exc).split(': ', 1)[-1]}") from None
-        period = float(period)
+    check_controller_period(period, step, w)
+    period = None if period is None else float(period)
     order = data.get("order", "gauss-seidel")
     if order not in ORDERS:
         raise UsageError(f"{w}: order = {order!r} is not one of {', '.join(ORDERS)}")
