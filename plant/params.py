@@ -65,18 +65,31 @@ def check_value(name: str, value: Any, meta: Dict[str, Any]) -> Optional[str]:
     return None
 
 
+_FIELDS: Dict[type, Tuple[Tuple[str, Any], ...]] = {}
+
+
+def _checked_fields(cls) -> Tuple[Tuple[str, Any], ...]:
+    """(name, metadata) of every field of a Params class, listed once per class: a study
+    builds a parameter set per case, and dataclasses.fields() is most of that cost."""
+    got = _FIELDS.get(cls)
+    if got is None:
+        got = _FIELDS[cls] = tuple((f.name, f.metadata) for f in fields(cls))
+    return got
+
+
 @dataclass(frozen=True)
 class Params:
     """Base of every parameter set: validates each field on construction."""
 
     def __post_init__(self):
-        for f in fields(self):
-            msg = check_value(f.name, getattr(self, f.name), f.metadata)
+        for name, meta in _checked_fields(type(self)):
+            value = getattr(self, name)
+            msg = check_value(name, value, meta)
             if msg:
                 raise ValueError(f"{type(self).__name__}: {msg}")
-            if not f.metadata.get("integer") and isinstance(getattr(self, f.name), int):
+            if not meta.get("integer") and isinstance(value, int):
                 # store ints given for real fields as floats so FMI Real round-trips exactly
-                object.__setattr__(self, f.name, float(getattr(self, f.name)))
+                object.__setattr__(self, name, float(value))
         self.check()
 
     def check(self) -> None:

@@ -15,11 +15,13 @@ at load time so that a bad route is refused before anything runs.
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional
+from types import MappingProxyType
+from typing import Dict, List, Mapping, Optional
 
 from controller import registry
 from plant.params import check_value
@@ -72,11 +74,17 @@ def _suggest(name: str, options) -> str:
     return f" (did you mean {', '.join(close)}?)" if close else ""
 
 
-def param_meta(table: str) -> Dict[str, dict]:
+@functools.lru_cache(maxsize=None)
+def _class_meta(cls) -> Mapping[str, Mapping]:
+    # keyed by the dataclass, not the table's name, so a controller registered later (or
+    # again under the same name) gets its own; read-only because every caller shares it
+    return MappingProxyType({n: MappingProxyType(m) for n, _, m in cls.describe()})
+
+
+def param_meta(table: str) -> Mapping[str, Mapping]:
     """name -> metadata of the parameters a scenario table (plant or a controller) may set."""
-    if table == "plant":
-        return {n: m for n, _, m in PlantParams.describe()}
-    return {n: m for n, _, m in registry.get(table).params.describe()}
+    # a study checks every case against these: 10 000 cases re-listed them 20 000 times
+    return _class_meta(PlantParams if table == "plant" else registry.get(table).params)
 
 
 def check_params(where: str, table: str, values: Dict) -> Dict:
