@@ -16,7 +16,7 @@ import pytest
 from controller.asmc import Asmc, AsmcParams
 from controller.common import MEAS_NAMES, Measurement
 from controller.estimator import (EstimatorParams, PointEstimator, initial_covariance, noise_variances,
-                                  predict_axis, process_noise, update_axis)
+                                  predict_axis, process_noise, transition, update_axis)
 from controller.reference import BUILTIN, CIRCLE
 from cosim import scenarios
 from cosim.engine.inprocess import run_closed_loop
@@ -40,14 +40,15 @@ def _chol(a, n):
     return L
 
 
-def _true_step(x, h, u, L, rng):
-    """The linear model the filter assumes, with process noise drawn from its Q."""
+def _true_step(x, h, u, L, rng, F):
+    """The linear model the filter assumes, x+ = F x + G u + w, with w drawn from its Q
+    (the state part of predict_axis, written out: the truth needs no covariance)."""
     n = len(x)
     w = [rng.gauss(0.0, 1.0) for _ in range(n)]
-    noise = [sum(L[i][k] * w[k] for k in range(i + 1)) for i in range(n)]
-    zero = [0.0] * (n * n)
-    xn, _ = predict_axis(x, zero, h, u, zero)
-    return tuple(a + b for a, b in zip(xn, noise))
+    xn = [sum(F[i * n + k] * x[k] for k in range(i, n)) for i in range(n)]
+    xn[0] += 0.5 * h * h * u
+    xn[1] += h * u
+    return tuple(xn[i] + sum(L[i][k] * w[k] for k in range(i + 1)) for i in range(n))
 
 
 @pytest.mark.parametrize("dist_model", [0, 1])
@@ -58,6 +59,7 @@ def test_steady_state_error_covariance_matches_the_filters_own_within_10_percent
     Q = process_noise(p, H)
     L = _chol(Q, n)
     rng = random.Random(20261217)
+    F = transition(n, H)
     x_true = (0.0,) * n
     x, P = x_true, initial_covariance(p)
     errs = []
@@ -69,8 +71,8 @@ def test_steady_state_error_covariance_matches_the_filters_own_within_10_percent
             x, P = update_axis(x, P, j, z[j], r)
         if k >= 2000:     # after the start-up transient of P
             errs.append([a - b for a, b in zip(x, x_true)])
-        x, P = predict_axis(x, P, H, u, Q)
-        x_true = _true_step(x_true, H, u, L, rng)
+        x, P = predict_axis(x, P, H, u, Q, F)
+        x_true = _true_step(x_true, H, u, L, rng, F)
     # P of the last posterior is the steady one (P does not depend on the data)
     x, P = update_axis(*update_axis(*update_axis(x, P, 0, 0.0, r_pos), 1, 0.0, r_vel), 2, 0.0, r_acc)
     sample = np.var(np.array(errs), axis=0)
