@@ -396,17 +396,18 @@ LAB = {"sigma_pose": 0.002, "sigma_theta": 0.002, "sigma_vel": 0.02, "sigma_omeg
 @pytest.mark.parametrize("kind", sorted(CONTROLLERS))
 def test_fmu_state_replay_is_bit_identical(fmus, loops, kind, lab):
     loop = loops(kind, "_orig" + ("_lab" if lab else ""), plant=LAB if lab else None)
-    loop.run(5000)                                   # t = 5 s
+    # saved at 3 s, a second into the slips of (28) (onset 2 s), replayed over 2 s
+    loop.run(3000)
     saved = []
     for inst in (loop.ctrl, loop.plant):
         st, s = inst.get_state()
         check(st, inst, "getFMUstate")
         saved.append(s)
-    first = loop.run(5000)                           # 5 s -> 10 s
+    first = loop.run(2000)                           # 3 s -> 5 s
     for inst, s in zip((loop.ctrl, loop.plant), saved):
         check(inst.set_state(s), inst, "setFMUstate")
-    loop.k = 5000
-    again = loop.run(5000)
+    loop.k = 3000
+    again = loop.run(2000)
     assert again == first                            # exact: every output of both FMUs, every step
     assert first[0][-1][loop.idx["x"]] != first[0][0][loop.idx["x"]]  # and the robot did move
     noisy = first[0][-1][loop.idx["x"]] != first[0][-1][loop.idx["x_true"]]
@@ -429,8 +430,8 @@ def test_fmu_state_replay_is_bit_identical(fmus, loops, kind, lab):
             check(st, inst, "deSerializeFMUstate")
             check(inst.set_state(s), inst, "setFMUstate")
             check(inst.free_state(s), inst, "freeFMUstate")
-        fresh.k = 5000
-        assert fresh.run(5000) == first              # exact
+        fresh.k = 3000
+        assert fresh.run(2000) == first              # exact
         assert not fresh.ctrl.log.messages and not fresh.plant.log.messages
     finally:
         fresh.close()

@@ -337,11 +337,11 @@ def test_colours_are_legible_on_light_and_dark(tmp_path):
     assert used <= {c for fam in FAMILIES for c in fam} | {GREY, *NEUTRAL}
 
 
-def write_cmp(path, n=1200, lab=False, **kw):
+def write_cmp(path, n=1200, lab=False, h=1e-3, **kw):
     runs = {}
     for name, names in (("asmc", ASMC_NAMES), ("dosm", DOSM_NAMES)):
         names = names + LAB if lab else names
-        t, v = synthetic_run(names, n=n, seed=len(name) + len(names))
+        t, v = synthetic_run(names, n=n, h=h, seed=len(name) + len(names))
         runs[name] = {"time": t, **{k: v[:, i] for i, k in enumerate(names)}}
     write_comparison(path, recording_id="cmp", runs=runs, reference_xy=reference(), **kw)
     return runs

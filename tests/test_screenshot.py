@@ -63,7 +63,8 @@ def test_comparison_in_the_web_viewer(tmp_path):
     from PIL import Image
 
     rrd, png = tmp_path / "cmp.rrd", tmp_path / "cmp.png"
-    write_cmp(rrd, n=12000)   # 12 s at 1 ms: past the steady-state plots' 10 s
+    # 12 s, past the steady-state plots' 10 s, at 10 ms: the viewer loads and draws a tenth
+    write_cmp(rrd, n=1200, h=1e-2)
     res = S.screenshot(rrd, png, size=(1280, 800), timeout=240)
     state = res["state"]
     names = {v["name"] for v in state["views"]}
