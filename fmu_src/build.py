@@ -240,14 +240,23 @@ def _add_bytecode(fmu: Path) -> None:
             if not (name.startswith("resources/") and name.endswith(".py")):
                 continue
             src = Path(work) / name
-            src.parent.mkdir(parents=True, exist_ok=True)
-            src.write_bytes(data)
             pyc = Path(importlib.util.cache_from_source(str(src)))
-            # dfile: tracebacks name the file inside the FMU, not this temporary copy
-            py_compile.compile(str(src), cfile=str(pyc), dfile=name, doraise=True,
-                               invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
-            zout.write(pyc, pyc.relative_to(work).as_posix())
+            key = (name, hashlib.sha256(data).digest())
+            if key not in _PYC:
+                src.parent.mkdir(parents=True, exist_ok=True)
+                src.write_bytes(data)
+                # dfile: tracebacks name the file inside the FMU, not this temporary copy
+                py_compile.compile(str(src), cfile=str(pyc), dfile=name, doraise=True,
+                                   invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+                _PYC[key] = pyc.read_bytes()
+            zout.writestr(pyc.relative_to(work).as_posix(), _PYC[key])
     tmp.replace(fmu)
+
+
+# .pyc bytes by (path in the FMU, source digest): every FMU of a build bundles the same
+# package under the same name, so its modules compile once per build, not once per FMU
+# (a checked-hash .pyc holds no time stamp: the bytes are what compiling again gives)
+_PYC: dict = {}
 
 
 def _entry_script(name: str, pkg: str, digest: str, fl: Flavour, python_needed: dict) -> str:

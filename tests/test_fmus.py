@@ -15,6 +15,7 @@ they are compared at rel 1e-15 (about 4 ulp).
 from __future__ import annotations
 
 import ast
+import importlib.util
 import functools
 import math
 import re
@@ -309,9 +310,13 @@ def test_bundled_sources_import_only_the_standard_library(fmu_files, name):
         assert pycs, "the FMU carries no bytecode"
         for n in pycs:
             folder, leaf = n.rsplit("/__pycache__/", 1)
-            assert f"{folder}/{leaf[:-len(f'.{tag}.pyc')]}.py" in files, n
-            # PEP 552 flags 0b11: checked against the source's hash, so an edited source wins
-            assert int.from_bytes(zf.read(n)[4:8], "little") == 0b11, n
+            src = f"{folder}/{leaf[:-len(f'.{tag}.pyc')]}.py"
+            assert src in files, n
+            # PEP 552 flags 0b11: checked against the source's hash, so an edited source wins;
+            # and the hash is its own source's (the build compiles a module once for every FMU)
+            head = zf.read(n)[:16]
+            assert int.from_bytes(head[4:8], "little") == 0b11, n
+            assert head[8:16] == importlib.util.source_hash(zf.read(src)), n
         assert all(n.endswith(".py") or n == "resources/slavemodule.txt" or n in pycs for n in files), files
         bundled = {n[len(f"resources/{pkg}/"):] for n in files if n.startswith(f"resources/{pkg}/")}
         assert {"plant/wmr.py", "plant/params.py", "plant/robot.py", "controller/asmc.py",
