@@ -3,9 +3,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow
 def test_benchmark_runs_on_a_tiny_case():
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_cosim.py"), "--stop-time", "0.05",
                            "--steps", "1e-3", "--repeats", "1"], capture_output=True, text=True, timeout=300)
@@ -13,6 +16,7 @@ def test_benchmark_runs_on_a_tiny_case():
     assert "b/a =" in proc.stdout and "steps/s" in proc.stdout
 
 
+@pytest.mark.slow
 def test_ab_benchmark_prints_paired_ratios_on_a_tiny_case():
     """bench_ab.py against this same checkout: the table and the paired ratio line."""
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_ab.py"), "--old", str(ROOT),
@@ -22,6 +26,7 @@ def test_ab_benchmark_prints_paired_ratios_on_a_tiny_case():
     assert "variant a" in proc.stdout and "new/old" in proc.stdout
 
 
+@pytest.mark.slow
 def test_bitwise_check_finds_equal_runs_equal_and_a_changed_value(tmp_path, fmu_dir):
     """check_bitwise.py: a folder against itself is all equal; one changed float is reported."""
     import json

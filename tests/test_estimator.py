@@ -51,6 +51,7 @@ def _true_step(x, h, u, L, rng, F):
     return tuple(xn[i] + sum(L[i][k] * w[k] for k in range(i + 1)) for i in range(n))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dist_model", [0, 1])
 def test_steady_state_error_covariance_matches_the_filters_own_within_10_percent(dist_model):
     p = EstimatorParams(**LAB_SIGMAS, dist_model=dist_model, q_dist=0.03, q_dist_rate=1.0, q_acc=1e-4)

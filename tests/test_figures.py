@@ -58,6 +58,7 @@ def assert_picture(path, min_size=(600, 400)):
     assert img.std() > 10   # not blank
 
 
+@pytest.mark.slow
 def test_paper_figures_from_a_run_folder(tmp_path):
     runs = runs_folder(tmp_path, lab=True)
     # in a child process, headless, as a user runs it (and the test process stays small)

@@ -521,6 +521,7 @@ np.testing.assert_array_equal(tau[:, 3], runs["asmc"]["tau_applied_L"])   # ever
 """
 
 
+@pytest.mark.slow
 def test_paper_sized_comparison_is_small_optimized_and_deterministic(tmp_path):
     """40 s at 1 ms of both controllers with the lab signals: within the 29 MB the old layout
     took without them, few chunks, no warning from `rerun rrd stats`, equal files for equal runs.
