@@ -7,15 +7,20 @@ temporary folder: ``<tmp>/fmus/{WmrPlant,AsmcController,DosmController}.fmu`` (F
 and the FMI cross-check files (``<tmp>/cross-check``) beside them.  No test writes into the
 checkout's ``build/``.
 
-Under pytest-xdist (the README's test command runs ``-n auto``) the workers share one build:
-the first to need it builds under a lock in the run's common temporary folder, the others
-wait for it and reuse it.
+The build starts in the background as soon as the tests are collected, if any needs it, and
+the tests that need no FMU run first: the workers test the models while the FMUs are built,
+instead of one building and the other waiting.  Under pytest-xdist (the README's test
+command runs ``-n auto``) the first worker to collect starts it, under a lock in the run's
+common temporary folder, and every worker reuses that one build.
 """
 from __future__ import annotations
 
 import fcntl
+import os
+import signal
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict
@@ -35,22 +40,54 @@ class Built:
     fmus3: Path                # folder of the FMI 3.0 .fmu files (empty without pythonfmu3)
 
 
-@pytest.fixture(scope="session")
-def built(tmp_path_factory, worker_id) -> Built:
-    """FMUs, SSP and cross-check files, built once per test run by the build command."""
-    # every xdist worker's basetemp is a child of one folder of the run; without xdist
-    # worker_id is "master" and the session's own basetemp is used
-    shared = tmp_path_factory.getbasetemp() if worker_id == "master" else tmp_path_factory.getbasetemp().parent
-    root = shared / "shared-build"
-    fmu_dir = root / "fmus"
-    with open(shared / "shared-build.lock", "w") as lock:
+def _build_root(config) -> Path:
+    """The run's build folder: in the temporary folder every xdist worker's is a child of
+    (without xdist, the session's own)."""
+    base = config._tmp_path_factory.getbasetemp()
+    return (base if not hasattr(config, "workerinput") else base.parent) / "shared-build"
+
+
+def _start_build(config) -> None:
+    """Start the run's FMU build in the background, once for all workers."""
+    root = _build_root(config)
+    root.mkdir(parents=True, exist_ok=True)
+    with open(root.parent / "shared-build.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)         # released when the file closes
-        done = root / "done"
-        if not done.exists():
-            proc = subprocess.run([sys.executable, "-m", "cosim.build", "--out", str(fmu_dir)],
-                                  cwd=ROOT, capture_output=True, text=True, timeout=600)
-            assert proc.returncode == 0, f"the FMU build failed:\n{proc.stdout}\n{proc.stderr}"
-            done.write_text("ok")
+        if (root / "started").exists():
+            return
+        # the exit status goes to a file: the other workers wait for that file
+        script = ("import os, subprocess, sys; "
+                  "p = subprocess.run([sys.executable, '-m', 'cosim.build', '--out', sys.argv[1]], "
+                  "stdout=open(sys.argv[2], 'w'), stderr=subprocess.STDOUT); "
+                  "open(sys.argv[3] + '.tmp', 'w').write(str(p.returncode)); "
+                  "os.replace(sys.argv[3] + '.tmp', sys.argv[3])")
+        config._wmr_build = subprocess.Popen(
+            [sys.executable, "-c", script, str(root / "fmus"), str(root / "build.log"), str(root / "rc")],
+            cwd=ROOT, start_new_session=True)
+        (root / "started").write_text(str(config._wmr_build.pid))
+
+
+def pytest_sessionfinish(session, exitstatus):
+    proc = getattr(session.config, "_wmr_build", None)
+    if proc is None or proc.poll() is not None:
+        return
+    if exitstatus == pytest.ExitCode.INTERRUPTED:
+        os.killpg(proc.pid, signal.SIGTERM)
+    proc.wait(timeout=900)       # another worker may still wait for it
+
+
+@pytest.fixture(scope="session")
+def built(pytestconfig) -> Built:
+    """FMUs, SSP and cross-check files, built once per test run by the build command."""
+    _start_build(pytestconfig)   # a no-op when collection started it
+    root = _build_root(pytestconfig)
+    rc, deadline = root / "rc", time.monotonic() + 900
+    while not rc.exists():
+        assert time.monotonic() < deadline, "the FMU build did not end within 900 s"
+        time.sleep(0.2)
+    log = root / "build.log"
+    assert rc.read_text() == "0", f"the FMU build failed:\n{log.read_text() if log.exists() else ''}"
+    fmu_dir = root / "fmus"
     files = {p.stem: p for p in sorted(fmu_dir.glob("*.fmu"))}
     return Built(root, fmu_dir, files, root / "WmrClosedLoop.ssp", root / "cross-check", root / "fmus3")
 
@@ -93,5 +130,12 @@ def run_py(fmu_dir):
 
 
 def pytest_collection_modifyitems(config, items):
-    """Slow tests first, so that the parallel workers do not end on one long test each."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    """The tests that need no FMU first (they run while the FMUs are built), then the slow
+    ones, so that the parallel workers do not end on one long test each."""
+    items.sort(key=lambda item: ("built" in item.fixturenames, item.get_closest_marker("slow") is None))
+
+
+def pytest_collection_finish(session):
+    # after -m, -k and --deselect: a run of unit tests alone builds nothing
+    if any("built" in item.fixturenames for item in session.items):
+        _start_build(session.config)
