@@ -260,3 +260,16 @@ def test_circle_from_the_path_equals_trajectory_1():
                                   reference=make_path(ReferenceParams(curve=1)))
             dev = max(np.max(np.abs(got["x"] - want["x"])), np.max(np.abs(got["y"] - want["y"])))
             assert dev <= 1e-12, (kind, ref_heading, dev)
+
+
+def test_the_written_out_peaks_of_the_shapes_are_what_the_search_finds():
+    from controller.paths import poly
+    # exact: the timing of every route is computed from these, and the lab runs stay bit for bit
+    assert poly.S2 == poly._max_abs(lambda u: poly.smoothstep7(u)[2])
+    assert poly.S3 == poly._max_abs(lambda u: poly.smoothstep7(u)[3])
+    assert poly.DB_MAX == poly._max_abs(lambda u: poly.bump(u)[2])
+    # and they are the peaks: 2nd and 3rd derivatives of the septic step (35u^4 - 84u^5 + 70u^6
+    # - 20u^7) at their maxima, the bump's slope at u = 1/2 -/+ sqrt(3)/6, by hand
+    assert poly.S3 == pytest.approx(52.5, rel=1e-12) and poly.DB_MAX == pytest.approx(10 / math.sqrt(3), rel=1e-12)
+    assert poly.S2 == pytest.approx(max(abs(420 * u**2 - 1680 * u**3 + 2100 * u**4 - 840 * u**5)
+                                        for u in [i / 200000 for i in range(200001)]), rel=1e-9)

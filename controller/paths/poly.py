@@ -58,11 +58,13 @@ def _max_abs(f, n: int = 4000) -> float:
 
 
 # peaks of the shapes, for the timing: |sigma'|, |sigma''|, |sigma'''| and b, |b'|
+# S2, S3 and DB_MAX written out as _max_abs finds them: finding them took 30 ms at every
+# import, in the host and in every FMU (tests/test_paths.py checks they are still its figures)
 S1 = 140.0 / 64.0
-S2 = _max_abs(lambda u: smoothstep7(u)[2])
-S3 = _max_abs(lambda u: smoothstep7(u)[3])
+S2 = 7.513188404399293         # _max_abs(lambda u: smoothstep7(u)[2])
+S3 = 52.49999999999995         # _max_abs(lambda u: smoothstep7(u)[3])
 B_MAX = 30.0 / 16.0
-DB_MAX = _max_abs(lambda u: bump(u)[2])
+DB_MAX = 5.7735026918962555    # _max_abs(lambda u: bump(u)[2])
 
 
 def transition_time(dv: float, d1_max: float, d2_max: float) -> float:
