@@ -151,10 +151,9 @@ class RunRecorder:
         pts = xy if self._trail_last is None else np.vstack([self._trail_last, xy])
         off = 0 if self._trail_last is None else 1            # pts[off + i] is the sample at t[i]
         starts = np.concatenate([[0], ends[:-1] + off])       # each segment starts at the last end
-        strips = [pts[s:e + off + 1] for s, e in zip(starts, ends)]
         self._trail_last = xy[-1:].copy()
         self.rec.send_columns(f"{self._root}/world/trail", [rr.TimeColumn(TIMELINE, duration=ns(t[ends]))],
-                              rr.LineStrips2D.columns(strips=strips))
+                              rr.LineStrips2D.columns(strips=_strips(pts, starts, ends + off + 1)))
 
     def close(self) -> None:
         """Write what is buffered and the grid; on an owned stream also the footer (idempotent)."""
@@ -179,6 +178,25 @@ class RunRecorder:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _strips(pts: np.ndarray, starts: np.ndarray, stops: np.ndarray) -> pa.Array:
+    """The strips ``pts[starts[i]:stops[i]]`` as one Arrow array of rerun's LineStrip2D type.
+
+    Built in one go: rerun converts a list of strips one strip at a time, which was half of
+    the cost of recording a run (2 000 strips in 40 s at 1 ms). The same values (float32) and
+    type, so the same recording."""
+    lengths = stops - starts
+    offsets = np.zeros(len(starts) + 1, dtype=np.int32)
+    np.cumsum(lengths, out=offsets[1:])
+    # the index of every point of every strip: starts[i], starts[i] + 1, ... < stops[i]
+    idx = np.arange(offsets[-1]) - np.repeat(offsets[:-1] - starts, lengths)
+    flat = np.ascontiguousarray(pts[idx], dtype=np.float32).reshape(-1)
+    points = pa.FixedSizeListArray.from_arrays(pa.array(flat), type=_STRIP_TYPE.value_type)
+    return pa.ListArray.from_arrays(pa.array(offsets), points, type=_STRIP_TYPE)
+
+
+_STRIP_TYPE = rr.components.LineStrip2DBatch._ARROW_DATATYPE
 
 
 def open_rrd(rec: rr.RecordingStream, path, blueprint=None, connect: Optional[str] = None):
