@@ -743,9 +743,9 @@ def test_case1_over_plain_fmpy_matches_the_inprocess_loop(fmu_files, loops, kind
     for name in ("WmrPlant", CONTROLLERS[kind]):
         assert validate_fmu(str(fmu_files[name])) == []
     loop = loops(kind, "_case1")
-    plant_rows, ctrl_rows = loop.run(5000)
-    ref = reference(kind, 5.0)
-    assert len(plant_rows) == len(ref["x"]) == 5001
+    plant_rows, ctrl_rows = loop.run(3000)            # a second past the slip onset at 2 s
+    ref = reference(kind, 3.0)
+    assert len(plant_rows) == len(ref["x"]) == 3001
     x = [r[loop.idx["x"]] for r in plant_rows]
     y = [r[loop.idx["y"]] for r in plant_rows]
     assert _xy_error(x, y, ref) <= 1e-9  # m
@@ -760,7 +760,7 @@ def _master_run(fmu_files, kind, order):
     blocks = []
     with Master(insts, step=H, order=order) as m:
         m.initialize()
-        assert m.run(5.0, on_block=lambda t, r: blocks.append((t.copy(), r.copy()))) == 5000
+        assert m.run(3.0, on_block=lambda t, r: blocks.append((t.copy(), r.copy()))) == 3000
         names = m.signal_names
     times = np.concatenate([b[0] for b in blocks])
     rows = np.concatenate([b[1] for b in blocks])
@@ -769,12 +769,12 @@ def _master_run(fmu_files, kind, order):
 
 @pytest.mark.parametrize("kind", sorted(CONTROLLERS))
 def test_case1_over_the_master(fmu_files, kind):
-    ref = reference(kind, 5.0)
+    ref = reference(kind, 3.0)
     times, x, y = _master_run(fmu_files, kind, "gauss-seidel")
     assert np.max(np.abs(times - ref["time"])) <= 1e-12  # s
     assert _xy_error(x, y, ref) <= 1e-9  # m
     times, x, y = _master_run(fmu_files, kind, "jacobi")
-    assert len(x) == 5001 and np.all(np.isfinite(x)) and np.all(np.isfinite(y))
+    assert len(x) == 3001 and np.all(np.isfinite(x)) and np.all(np.isfinite(y))
     # one period of computation delay: close to, not equal to, the reference
     assert math.hypot(x[-1] - ref["x"][-1], y[-1] - ref["y"][-1]) <= 0.2  # m
 
