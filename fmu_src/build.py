@@ -105,7 +105,7 @@ def source_hash(fmi: int = 2) -> str:
     h = hashlib.sha256(f"{fl.wrapper} {wrapper(fmi).__version__}".encode())
     # the shim records the building Python: another interpreter makes other FMUs
     h.update(repr(sorted(python_facts().items())).encode())
-    shim = [ROOT / "fmu_src" / fl.shim, ROOT / "fmu_src" / "python_loader.h"]
+    shim = [ROOT / "fmu_src" / n for n in (fl.shim, "python_loader.h", "fmi_strings.h")]
     for f in source_files(fmi) + shim + [Path(__file__).resolve()]:
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())

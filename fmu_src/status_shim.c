@@ -24,6 +24,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fmi_strings.h"
 #include "python_loader.h"
 
 typedef void *fmi2Component;
@@ -223,9 +224,19 @@ NOARGS(fmi2Terminate)
 NOARGS(fmi2Reset)
 NOARGS(fmi2CancelStep)
 
+/* a NULL array (and, for strings, a NULL or non-UTF-8 value) refused: see fmi_strings.h */
+#define REFUSE_IF(cond)                                                                       \
+    {                                                                                         \
+        char msg[256];                                                                        \
+        if (cond) {                                                                           \
+            log_text(&s->user, s->name, fmi2Error, msg);                                      \
+            return fmi2Error;                                                                 \
+        }                                                                                     \
+    }
 #define GETSET(fname, T)                                                                      \
     EXPORT fmi2Status fname(fmi2Component c, const fmi2ValueReference vr[], size_t n, T v[]) { \
-        GUARD(c) FORWARD(fname, (fmi2Component, const fmi2ValueReference *, size_t, T *), vr, n, v) \
+        GUARD(c) REFUSE_IF(arrays_refused(#fname, n, vr, n, v, msg, sizeof msg))            \
+        FORWARD(fname, (fmi2Component, const fmi2ValueReference *, size_t, T *), vr, n, v)    \
     }
 GETSET(fmi2GetReal, fmi2Real)
 GETSET(fmi2GetInteger, fmi2Integer)
@@ -234,7 +245,11 @@ GETSET(fmi2GetString, fmi2String)
 GETSET(fmi2SetReal, const fmi2Real)
 GETSET(fmi2SetInteger, const fmi2Integer)
 GETSET(fmi2SetBoolean, const fmi2Boolean)
-GETSET(fmi2SetString, const fmi2String)
+EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
+    GUARD(c) REFUSE_IF(arrays_refused("fmi2SetString", n, vr, n, v, msg, sizeof msg) ||
+                       strings_refused("fmi2SetString", v, n, msg, sizeof msg))
+    FORWARD(fmi2SetString, (fmi2Component, const fmi2ValueReference *, size_t, const fmi2String *), vr, n, v)
+}
 
 EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *st) {
     GUARD(c) FORWARD(fmi2GetFMUstate, (fmi2Component, fmi2FMUstate *), st)

@@ -26,6 +26,7 @@
  */
 #define _GNU_SOURCE
 #include "fmi3Functions.h"
+#include "fmi_strings.h"
 #include "python_loader.h"
 
 typedef struct {
@@ -211,17 +212,31 @@ fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { REFUSE(fmi3Evalua
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { REFUSE(fmi3EnterContinuousTimeMode) }
 fmi3Status fmi3EnterStepMode(fmi3Instance instance) { REFUSE(fmi3EnterStepMode) }
 
-#define GETSET(T)                                                                                  \
+/* a NULL array (and, for strings, a NULL or non-UTF-8 value) refused: see fmi_strings.h */
+#define REFUSE_IF(cond)                                                                            \
+    {                                                                                              \
+        char msg[256];                                                                             \
+        if (cond) {                                                                                \
+            say(s, fmi3Error, msg);                                                                \
+            return fmi3Error;                                                                      \
+        }                                                                                          \
+    }
+#define NO_NULL(fname) REFUSE_IF(arrays_refused(#fname, nValueReferences, valueReferences, nValues, values, \
+                                                msg, sizeof msg))
+#define NO_BAD_STRING(fname) REFUSE_IF(strings_refused(#fname, (const char *const *)values, nValues, msg, sizeof msg))
+#define GETSET_CHECKED(T, CHECK)                                                                   \
     fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],       \
                           size_t nValueReferences, fmi3##T values[], size_t nValues) {             \
-        GUARD SAME_LENGTH(fmi3Get##T) INNER(fmi3Get##T)                                            \
+        GUARD SAME_LENGTH(fmi3Get##T) NO_NULL(fmi3Get##T) INNER(fmi3Get##T)                        \
         return finish(s, f(s->inner, valueReferences, nValueReferences, values, nValues));         \
     }                                                                                              \
     fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],       \
                           size_t nValueReferences, const fmi3##T values[], size_t nValues) {       \
-        GUARD SAME_LENGTH(fmi3Set##T) INNER(fmi3Set##T)                                            \
+        GUARD SAME_LENGTH(fmi3Set##T) NO_NULL(fmi3Set##T) CHECK(fmi3Set##T) INNER(fmi3Set##T)      \
         return finish(s, f(s->inner, valueReferences, nValueReferences, values, nValues));         \
     }
+#define NO_CHECK(fname)
+#define GETSET(T) GETSET_CHECKED(T, NO_CHECK)
 /* types the wrapper does not implement (it would throw): refused here */
 #define GETSET_REFUSED(T)                                                                          \
     fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],       \
@@ -245,7 +260,7 @@ GETSET_REFUSED(UInt32)
 GETSET(Int64)
 GETSET(UInt64)
 GETSET(Boolean)
-GETSET(String)
+GETSET_CHECKED(String, NO_BAD_STRING)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                          size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues) {

@@ -24,8 +24,8 @@ from controller import registry
 
 ROOT = Path(__file__).resolve().parent.parent
 CHILD = ROOT / "tests" / "fmi_fuzz_child.py"
-# the plant and every controller of the registry (ASMC, DOSM, CT-PID, Kanayama-PI, ...)
-MODELS = ("WmrPlant", *(c.model_id for c in registry.CONTROLLERS.values()))
+# the plant, every controller of the registry (ASMC, DOSM, CT-PID, Kanayama-PI, ...) and the reference
+MODELS = ("WmrPlant", *(c.model_id for c in registry.CONTROLLERS.values()), "ReferenceGenerator")
 SEQUENCES = int(os.environ.get("WMR_FMI_FUZZ_SEQUENCES", "300"))
 SEED = 20260125
 OK, ERROR = 0, 3
@@ -178,3 +178,50 @@ def test_fmi3_first_step_at_an_absurd_time_fails_without_a_fatal(built, tmp_path
         assert h.f["fmi3GetFloat64"](h.c, vr, 1, (ctypes.c_double * 1)(), 1) == OK   # not dead
     finally:
         h.close()
+
+
+_BAD_STRINGS_CHILD = r"""
+import ctypes, json, sys
+sys.path.insert(0, sys.argv[2])
+import fmi_fuzz_child as fc
+h = fc.Host(json.loads(open(sys.argv[1]).read()))
+i = h.instantiate()
+f, c, pre = i.f, i.c, "fmi3" if h.fmi == 3 else "fmi2"
+n = (1,) if h.fmi == 3 else ()
+vr = (ctypes.c_uint * 1)(h.strings[0])
+def set_str(value):
+    return f[pre + "SetString"](c, vr, 1, (ctypes.c_char_p * 1)(value), *n)
+def get_str():
+    out = (ctypes.c_char_p * 1)()
+    return f[pre + "GetString"](c, vr, 1, out, *n), out[0]
+for value in (b"\xff\xfe", b"ok\xed\xa0\x80", None):
+    print(set_str(value), h.messages[-1][1] if h.messages else "", flush=True)
+print(*get_str(), flush=True)
+print(set_str("\u00fcber.csv".encode()), *get_str(), flush=True)
+out = (ctypes.c_double * 1)()
+real = "fmi3GetFloat64" if h.fmi == 3 else "fmi2GetReal"
+print(f[real](c, None, 1, out, *n), h.messages[-1][1], flush=True)
+print(f[real](c, (ctypes.c_uint * 1)(h.outputs[0]), 1, None, *n), h.messages[-1][1], flush=True)
+i.free()
+"""
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_strings_that_are_not_utf8_or_null_and_null_arrays_are_errors(built, tmp_path, fmi):
+    """A path_file that is not UTF-8 made pythonfmu's wrapper call set_string with a Python error
+    pending: the instance failed fatally (an AttributeError), every later call refused; a NULL
+    string or array would have crashed the host.  The status shim refuses them (fmi_strings.h)."""
+    job = _job(built, fmi, "ReferenceGenerator", tmp_path, 0)
+    proc = subprocess.run([sys.executable, "-c", _BAD_STRINGS_CHILD, str(job), str(ROOT / "tests")],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = proc.stdout.splitlines()
+    call = f"fmi{fmi}SetString"
+    assert lines[0] == f"{ERROR} {call}: value 0 is not UTF-8 (byte 0 is 0xff); FMI strings are UTF-8", lines
+    assert lines[1] == f"{ERROR} {call}: value 0 is not UTF-8 (byte 2 is 0xed); FMI strings are UTF-8", lines
+    assert lines[2] == f"{ERROR} {call}: value 0 is a NULL pointer, not a string", lines
+    assert lines[3] == f"{OK} b''", lines                          # the instance lives, path_file unset
+    assert lines[4] == f"{OK} {OK} {'über.csv'.encode()!r}", lines
+    real = "fmi3GetFloat64" if fmi == 3 else "fmi2GetReal"
+    assert lines[5] == f"{ERROR} {real}: 1 value references in a NULL array", lines
+    assert lines[6] == f"{ERROR} {real}: 1 values in a NULL array", lines
