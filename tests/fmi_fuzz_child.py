@@ -479,7 +479,7 @@ class Runner:
             nid = self.n_states
             self.n_states += 1
             # the C line's cut and changed byte are drawn from the size, after the first two calls
-            entry = self._line(f"ser {S} {sid} {nid} -1 -1 0")
+            entry = self._line(f"ser {S} {sid} {nid} - - 0")
             size = ctypes.c_size_t()
             pre = "fmi3" if fmi3 else "fmi2"
             st = f[f"{pre}SerializedFMUStateSize" if fmi3 else "fmi2SerializedFMUstateSize"](c, s, ctypes.byref(size))
@@ -494,13 +494,13 @@ class Runner:
                 return
             data = bytes(buf)
             cut = rng.choice([None, None, 0, 1, len(data) // 2, len(data) - 1])
-            pos, byte = -1, 0
+            pos, byte = "-", 0
             if cut is not None:
                 data = data[:cut]
             elif rng.random() < 0.3 and data:                       # one byte changed
                 pos, byte = rng.randrange(len(data)), rng.randrange(256)
                 data = data[:pos] + bytes([byte]) + data[pos + 1:]
-            entry["line"] = f"ser {S} {sid} {nid} {-1 if cut is None else cut} {pos} {byte}"
+            entry["line"] = f"ser {S} {sid} {nid} {'-' if cut is None else max(cut, 0)} {pos} {byte}"
             entry["size"] = size.value
             new = ctypes.c_void_p()
             n2 = len(h.messages)

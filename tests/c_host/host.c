@@ -30,6 +30,38 @@
  * Exit status: 0 on success, 2 on bad usage or input, 3 if the library or a symbol
  * cannot be loaded, 4 if an FMI call returns an error status or worse (or instantiation
  * returns NULL).
+ *
+ *   ./host --ops OPS
+ *
+ * The op-list mode: random FMI call sequences that tests/fmi_fuzz_child.py drew and made
+ * through fmpy, made again here, where no Python host is around to catch anything (the
+ * shim starts the interpreter itself).  OPS starts with the directives fmi, lib, guid,
+ * resources and name above; then one call a line (S: an instance slot of the sequence, in
+ * the order of its inst lines; ID: an FMU state of the sequence; NV: FMI 3.0 nValues, the
+ * number of values given; N: the number of value references):
+ *
+ *   seq K                     a new sequence: slots and states start empty
+ *   reload                    dlclose the library and load it again (no instance alive)
+ *   inst                      instantiate (loggingOn) into the next slot
+ *   free S                    freeInstance
+ *   setup S T0 | enter S T0 | exit S | term S | reset S     (FMI 3.0 enter takes T0)
+ *   setr S NV N VR.. V..      setReal / setFloat64 (values: strtod, so nan, inf, 1e+308)
+ *   getr S NV N VR..          getReal / getFloat64
+ *   seti S NV N VR.. V.. | geti S NV N VR..                 Integer / Int32
+ *   sstr S NV N VR.. HEX..    setString, each value hex-encoded ("-": the empty string)
+ *   gstr S NV N VR..          getString
+ *   other S FUNCTION VR       a get or set of a type these FMUs have no variable of
+ *   step S T H                doStep(T, H)
+ *   gets S ID | sets S ID | frees S ID                      get, set, free an FMU state
+ *   ser S ID NEW CUT POS BYTE serialized size, serialize, then deserialize into NEW the
+ *                             bytes cut to CUT, or with byte POS set to BYTE ("-": neither)
+ *
+ * For every call line it prints "STATUS:NLOG" (NLOG: the log messages of the call; ser:
+ * one pair per call it made, it stops at the first that is not OK), then for a get that
+ * returned OK "| " and the values (%.17g); "-" for reload and free; "seq K" as read.
+ * It never calls into a freed instance, frees one twice or uses a state of a freed
+ * instance (undefined behaviour in C, not only in FMI: the pointer is gone), and never
+ * passes NULL for an array or an instance; the op lists hold no such call.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -168,10 +200,13 @@ static const char *status_name(fmi2Status s) {
     return (s >= 0 && s <= fmi2Pending) ? names[s] : "?";
 }
 
+static long n_log = 0;   /* log messages so far (the op-list mode counts them per call) */
+
 static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                    fmi2String category, fmi2String message, ...) {
     va_list ap;
     (void)env;
+    n_log++;
     fprintf(stderr, "[%s] %s (%s): ", status_name(status), instance ? instance : "?",
             category ? category : "");
     va_start(ap, message);
@@ -182,6 +217,7 @@ static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status
 
 static void logger3(void *env, int status, const char *category, const char *message) {
     (void)env;
+    n_log++;
     fprintf(stderr, "[%s] %s (%s): %s\n", status_name((fmi2Status)status), inst_name,
             category ? category : "", message ? message : "");
 }
@@ -313,6 +349,293 @@ static void finish(void) {
     }
 }
 
+/* --- the op-list mode ------------------------------------------------------------------- */
+#define MAXSLOT 4096
+#define MAXSTATE 4096
+#define MAXA 256
+#define OPLINE (1 << 17)
+
+typedef int (*st_t)(void *);
+typedef int (*gs2_t)(void *, const unsigned *, size_t, void *);
+typedef int (*gs3_t)(void *, const unsigned *, size_t, void *, size_t);
+typedef int (*der2_t)(void *, const unsigned *, size_t, const int *, void *);
+typedef int (*getst_t)(void *, void **);
+typedef int (*setst_t)(void *, void *);
+typedef int (*size_t_t)(void *, void *, size_t *);
+typedef int (*ser_t)(void *, void *, unsigned char *, size_t);
+typedef int (*deser_t)(void *, const unsigned char *, size_t, void **);
+
+static void *slot[MAXSLOT], *state[MAXSTATE];
+static int n_slot = 0;
+static long op_line = 0;
+
+static void *fn(const char *name) { return sym(lib, name); }
+/* the name of an FMI function of this version: v("GetReal", "GetFloat64") */
+static const char *v(const char *name2, const char *name3) {
+    static char buf[128];
+    snprintf(buf, sizeof buf, "fmi%d%s", fmi, fmi == 2 ? name2 : name3);
+    return buf;
+}
+
+static char *tok(void) {
+    char *t = strtok(NULL, " ");
+    if (!t) die(2, "op line %ld: too few fields", op_line);
+    return t;
+}
+static long itok(void) { return strtol(tok(), NULL, 10); }
+static double dtok(void) { return strtod(tok(), NULL); }
+static void *inst_at(long k) {
+    if (k < 0 || k >= n_slot || !slot[k]) die(2, "op line %ld: no live instance in slot %ld", op_line, k);
+    return slot[k];
+}
+static long state_id(void) {
+    long k = itok();
+    if (k < 0 || k >= MAXSTATE) die(2, "op line %ld: state %ld out of range", op_line, k);
+    return k;
+}
+/* NV N VR..: the value references (the arrays are MAXA long, whatever NV says) */
+static void refs(size_t *nv, size_t *n, unsigned vr[MAXA]) {
+    long a = itok(), b = itok();
+    if (a < 0 || b < 0 || a > MAXA || b > MAXA) die(2, "op line %ld: array length out of range", op_line);
+    *nv = (size_t)a, *n = (size_t)b;
+    for (size_t i = 0; i < *n; i++) vr[i] = (unsigned)strtoul(tok(), NULL, 10);
+}
+
+static long mark;
+static void say_status(int st) { printf(" %d:%ld", st, n_log - mark); mark = n_log; }
+
+static void ops_instantiate(void) {
+    void *x;
+    if (n_slot == MAXSLOT) die(2, "too many instances in one sequence");
+    if (fmi == 2)
+        x = f2.instantiate(inst_name, fmi2CoSimulation, guid, resources, &cb, fmi2False, fmi2True);
+    else
+        x = f3.instantiate(inst_name, guid, resources, false, true, false, false, NULL, 0, NULL, logger3, NULL);
+    if (!x) die(4, "op line %ld: instantiate returned NULL", op_line);
+    slot[n_slot++] = x;
+    printf("inst");
+}
+
+static void ops_free(void *x, long k) {
+    if (fmi == 2) f2.freeInstance(x); else f3.freeInstance(x);
+    slot[k] = NULL;
+    printf("-");
+}
+
+static int ops_ser(void *x) {
+    long id = state_id(), nid = state_id();
+    char *cut_s = tok(), *pos_s = tok();
+    int byte = (int)itok(), st;
+    size_t size = 0, len;
+    unsigned char *buf;
+    void *fresh = NULL;
+    if (!state[id]) die(2, "op line %ld: no state %ld", op_line, id);
+    st = ((size_t_t)fn(v("SerializedFMUstateSize", "SerializedFMUStateSize")))(x, state[id], &size);
+    say_status(st);
+    if (st != fmi2OK) return 0;
+    buf = calloc(size + 1, 1);
+    if (!buf) die(2, "out of memory");
+    st = ((ser_t)fn(v("SerializeFMUstate", "SerializeFMUState")))(x, state[id], buf, size);
+    say_status(st);
+    if (st != fmi2OK) { free(buf); return 0; }
+    len = size;
+    if (strcmp(cut_s, "-")) {
+        long cut = strtol(cut_s, NULL, 10);
+        if (cut < 0 || (size_t)cut > size) die(2, "op line %ld: cut %ld of %zu bytes", op_line, cut, size);
+        len = (size_t)cut;
+    } else if (strcmp(pos_s, "-")) {
+        long pos = strtol(pos_s, NULL, 10);
+        if (pos < 0 || (size_t)pos >= size) die(2, "op line %ld: byte %ld of %zu", op_line, pos, size);
+        buf[pos] = (unsigned char)byte;
+    }
+    st = ((deser_t)fn(v("DeSerializeFMUstate", "DeserializeFMUState")))(x, buf, len, &fresh);
+    say_status(st);
+    if (st == fmi2OK && fresh) state[nid] = fresh;
+    free(buf);
+    return 0;
+}
+
+static void ops_other(void *x, const char *name, unsigned vr) {
+    int ints[1] = {1};
+    double reals[1] = {0.0};
+    const char *strs[1] = {"x"};
+    unsigned char zero[16] = {0};
+    int st;
+    if (fmi == 3) {
+        if (strncmp(name, "fmi3Get", 7) && strncmp(name, "fmi3Set", 7)) die(2, "op line %ld: %s", op_line, name);
+        st = ((gs3_t)fn(name))(x, &vr, 1, zero, 1);
+    } else if (strstr(name, "Derivatives")) {
+        st = ((der2_t)fn(name))(x, &vr, 1, ints, reals);
+    } else if (strstr(name, "String")) {
+        st = ((gs2_t)fn(name))(x, &vr, 1, strs);
+    } else {
+        st = ((gs2_t)fn(name))(x, &vr, 1, ints);
+    }
+    say_status(st);
+}
+
+static int hexval(int c) {
+    return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10 : -1;
+}
+
+static void ops_call(char *op) {
+    static unsigned vr[MAXA];
+    static double reals[MAXA];
+    static int ints[MAXA];
+    static const char *strs[MAXA];
+    static char *owned[MAXA];
+    size_t nv = 0, n = 0, i;
+    long k = itok();
+    void *x = inst_at(k);
+    int st;
+    if (!strcmp(op, "free")) { ops_free(x, k); return; }
+    if (!strcmp(op, "setup")) {
+        double t0 = dtok();
+        if (fmi != 2) die(2, "op line %ld: setup is FMI 2.0", op_line);
+        say_status(f2.setup(x, fmi2False, 0.0, t0, fmi2False, 0.0));
+    } else if (!strcmp(op, "enter")) {
+        double t0 = dtok();
+        say_status(fmi == 2 ? (int)f2.enterInit(x) : f3.enterInit(x, false, 0.0, t0, false, 0.0));
+    } else if (!strcmp(op, "exit")) {
+        say_status(fmi == 2 ? (int)f2.exitInit(x) : f3.exitInit(x));
+    } else if (!strcmp(op, "term")) {
+        say_status(fmi == 2 ? (int)f2.terminate(x) : f3.terminate(x));
+    } else if (!strcmp(op, "reset")) {
+        say_status(((st_t)fn(v("Reset", "Reset")))(x));
+    } else if (!strcmp(op, "setr") || !strcmp(op, "seti")) {
+        int real = op[3] == 'r';
+        refs(&nv, &n, vr);
+        for (i = 0; i < nv; i++) {
+            if (real) reals[i] = dtok(); else ints[i] = (int)itok();
+        }
+        void *vals = real ? (void *)reals : (void *)ints;
+        st = fmi == 2 ? ((gs2_t)fn(real ? "fmi2SetReal" : "fmi2SetInteger"))(x, vr, n, vals)
+                      : ((gs3_t)fn(real ? "fmi3SetFloat64" : "fmi3SetInt32"))(x, vr, n, vals, nv);
+        say_status(st);
+    } else if (!strcmp(op, "getr") || !strcmp(op, "geti")) {
+        int real = op[3] == 'r';
+        refs(&nv, &n, vr);
+        memset(reals, 0, sizeof reals), memset(ints, 0, sizeof ints);
+        void *vals = real ? (void *)reals : (void *)ints;
+        st = fmi == 2 ? ((gs2_t)fn(real ? "fmi2GetReal" : "fmi2GetInteger"))(x, vr, n, vals)
+                      : ((gs3_t)fn(real ? "fmi3GetFloat64" : "fmi3GetInt32"))(x, vr, n, vals, nv);
+        say_status(st);
+        if (st == fmi2OK) {
+            printf(" |");
+            for (i = 0; i < nv; i++) {
+                if (real) printf(" %.17g", reals[i]); else printf(" %d", ints[i]);
+            }
+        }
+    } else if (!strcmp(op, "sstr")) {
+        refs(&nv, &n, vr);
+        for (i = 0; i < nv; i++) {
+            char *h = tok();
+            size_t len = strcmp(h, "-") ? strlen(h) / 2 : 0;
+            owned[i] = malloc(len + 1);
+            if (!owned[i]) die(2, "out of memory");
+            for (size_t j = 0; j < len; j++) {
+                int hi = hexval(h[2 * j]), lo = hexval(h[2 * j + 1]);
+                if (hi < 0 || lo < 0) die(2, "op line %ld: bad hex %s", op_line, h);
+                owned[i][j] = (char)(hi * 16 + lo);
+            }
+            owned[i][len] = '\0';
+            strs[i] = owned[i];
+        }
+        st = fmi == 2 ? ((gs2_t)fn("fmi2SetString"))(x, vr, n, strs)
+                      : ((gs3_t)fn("fmi3SetString"))(x, vr, n, strs, nv);
+        say_status(st);
+        for (i = 0; i < nv; i++) free(owned[i]);
+    } else if (!strcmp(op, "gstr")) {
+        refs(&nv, &n, vr);
+        memset(strs, 0, sizeof strs);
+        st = fmi == 2 ? ((gs2_t)fn("fmi2GetString"))(x, vr, n, strs)
+                      : ((gs3_t)fn("fmi3GetString"))(x, vr, n, strs, nv);
+        say_status(st);
+    } else if (!strcmp(op, "other")) {
+        char *name = tok();
+        ops_other(x, name, (unsigned)strtoul(tok(), NULL, 10));
+    } else if (!strcmp(op, "step")) {
+        double t = dtok(), h = dtok();
+        if (fmi == 2) {
+            say_status(f2.doStep(x, t, h, fmi2True));
+        } else {
+            bool event = true, terminate = true, early = true;
+            double last = 0.0;
+            say_status(f3.doStep(x, t, h, false, &event, &terminate, &early, &last));
+        }
+    } else if (!strcmp(op, "gets")) {
+        long id = state_id();
+        void *got = NULL;
+        st = ((getst_t)fn(v("GetFMUstate", "GetFMUState")))(x, &got);
+        say_status(st);
+        if (st == fmi2OK && got) state[id] = got;
+    } else if (!strcmp(op, "sets") || !strcmp(op, "frees")) {
+        long id = state_id();
+        if (!state[id]) { printf("no-state"); return; }   /* fmpy's run had one: the compare says so */
+        if (op[0] == 's') {
+            say_status(((setst_t)fn(v("SetFMUstate", "SetFMUState")))(x, state[id]));
+        } else {
+            say_status(((getst_t)fn(v("FreeFMUstate", "FreeFMUState")))(x, &state[id]));
+            state[id] = NULL;
+        }
+    } else if (!strcmp(op, "ser")) {
+        ops_ser(x);
+    } else die(2, "op line %ld: unknown op %s", op_line, op);
+}
+
+static int run_ops(const char *path) {
+    static char line[OPLINE];
+    FILE *f = fopen(path, "r");
+    int loaded = 0;
+    if (!f) die(2, "cannot open op list %s", path);
+    setvbuf(stdout, NULL, _IOLBF, 0);   /* every line out before a crash could stop the process */
+    while (fgets(line, sizeof line, f)) {
+        char *op;
+        op_line++;
+        chomp(line);
+        op = strtok(line, " ");
+        if (!op || op[0] == '#') continue;
+        if (!strcmp(op, "fmi")) {
+            fmi = atoi(tok());
+            if (fmi != 2 && fmi != 3) die(2, "fmi must be 2 or 3");
+            continue;
+        }
+        if (!strcmp(op, "lib") || !strcmp(op, "guid") || !strcmp(op, "resources") || !strcmp(op, "name")) {
+            char *a = tok();
+            snprintf(op[0] == 'l' ? lib_path : op[0] == 'g' ? guid : op[0] == 'r' ? resources : inst_name,
+                     op[0] == 'g' ? sizeof guid : op[0] == 'n' ? sizeof inst_name : sizeof lib_path, "%s", a);
+            continue;
+        }
+        if (!loaded) {
+            if (!lib_path[0] || !guid[0] || !resources[0]) die(2, "the op list needs lib, guid and resources");
+            load();
+            loaded = 1;
+        }
+        mark = n_log;
+        if (!strcmp(op, "seq")) {
+            n_slot = 0;
+            memset(state, 0, sizeof state);
+            printf("seq %s\n", tok());
+            continue;
+        }
+        if (!strcmp(op, "reload")) {
+            for (int i = 0; i < n_slot; i++)
+                if (slot[i]) die(2, "op line %ld: reload with instance %d alive", op_line, i);
+            dlclose(lib);
+            load();
+            printf("-\n");
+            continue;
+        }
+        if (!strcmp(op, "inst")) ops_instantiate();
+        else ops_call(op);
+        printf("\n");
+    }
+    fclose(f);
+    printf("done\n");
+    fprintf(stderr, "host: %ld op lines\n", op_line);
+    return 0;
+}
+
 int main(int argc, char **argv) {
     fmi2ValueReference in_vr[MAXV], out_vr[MAXV];
     fmi2Real in_val[MAXV], out_val[MAXV];
@@ -322,7 +645,8 @@ int main(int argc, char **argv) {
     long k = 0;
     int i;
 
-    if (argc != 2) die(2, "usage: %s JOB", argv[0]);
+    if (argc == 3 && !strcmp(argv[1], "--ops")) return run_ops(argv[2]);
+    if (argc != 2) die(2, "usage: %s JOB | --ops OPS", argv[0]);
     read_job(argv[1]);
     load();
 
