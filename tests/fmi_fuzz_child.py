@@ -266,6 +266,17 @@ class Runner:
         return rng.choice(ops)
 
     def op(self, seq, rng, inst, op, insts):
+        n0 = len(self.h.messages)
+        self._op(seq, rng, inst, op, insts)
+        # the wrapper's fatal (the instance can only be freed) is accepted for the calls of
+        # types without variables, which pythonfmu's wrapper does not implement; any other
+        # call must leave a usable instance
+        fatal = [m for _, m in self.h.messages[n0:] if "failed fatally; this instance" in m]
+        if fatal and op != "other" and len(self.violations) < MAX_VIOLATIONS:
+            self.violations.append({"seq": seq, "call": op, "problem": "the instance failed fatally",
+                                    "log": self.h.messages[n0:][-3:]})
+
+    def _op(self, seq, rng, inst, op, insts):
         h, f, c = self.h, inst.f, inst.c
         fmi3 = h.fmi == 3
         n0 = len(h.messages)
@@ -278,7 +289,7 @@ class Runner:
         if op == "setup":
             t0 = rng.choice([0.0, 0.0, 0.0, 1.5, math.nan, math.inf, -1e308])
             if fmi3:          # FMI 3.0 has no setupExperiment: the start time goes with enter
-                return self.op(seq, rng, inst, "enter", insts)
+                return self._op(seq, rng, inst, "enter", insts)
             self._line(f"setup {S} {_f(t0)}")
             st = f["fmi2SetupExperiment"](c, 0, 0.0, t0, 0, 0.0)
             self.check(seq, f"setup({t0})", st, n0, must_fail=ph not in ("instantiated", "?") or not math.isfinite(t0))

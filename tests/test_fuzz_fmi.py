@@ -1,12 +1,17 @@
-"""Random FMI call sequences on every FMU (WmrPlant and every controller; FMI 2.0 and 3.0) through fmpy's low-level API, each FMU in a child process (tests/fmi_fuzz_child.py,
-which says what the sequences hold and what is checked on every call), and one regression
-test for each bug they found in fmu_src/.
+"""Random FMI call sequences on every FMU (WmrPlant, every controller and the ReferenceGenerator;
+FMI 2.0 and 3.0) through fmpy's low-level API, each FMU in a child process (tests/fmi_fuzz_child.py,
+which says what the sequences hold and what is checked on every call); the first of the same
+sequences again through the C host (tests/c_host/host.c --ops, tests/fmi_fuzz_driver.py: no
+Python host around, every status and value equal to fmpy's); and one regression test for
+each bug they found in fmu_src/.
 
-Sequences per FMU: WMR_FMI_FUZZ_SEQUENCES (default 300, 6-10 s per FMU on a loaded 2-core
-machine; 700 took 15-25 s); the seed is fixed, so CI runs the same sequences.  These
-replace the hypothesis call sequences test_fmus.py had (25 programs of up to 4 sequences per
-FMU, checking only that no call was fatal): the same FMUs, more sequences, stricter checks.
-A failing sequence K replays alone: ``python tests/fmi_fuzz_child.py JOB.json --only K``.
+Sequences per FMU: WMR_FMI_FUZZ_SEQUENCES through fmpy (default 300, 3-6 s per FMU on a loaded
+2-core machine) and WMR_FMI_FUZZ_C_SEQUENCES through the C host (default 40, 2-4 s per FMU);
+the seed is fixed, so CI runs the same sequences.  ``python tools/fmi_fuzz.py`` runs 10 000
+and 300 per FMU (docs/testing.md has its figures).  These replace the hypothesis call
+sequences test_fmus.py had (25 programs of up to 4 sequences per FMU, checking only that no
+call was fatal): the same FMUs, more sequences, stricter checks.  A failing sequence K
+replays alone: ``python tests/fmi_fuzz_child.py JOB.json --only K``.
 """
 from __future__ import annotations
 
@@ -22,12 +27,16 @@ from fmpy import extract, read_model_description
 
 from controller import registry
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fmi_fuzz_driver as driver  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 CHILD = ROOT / "tests" / "fmi_fuzz_child.py"
 # the plant, every controller of the registry (ASMC, DOSM, CT-PID, Kanayama-PI, ...) and the reference
 MODELS = ("WmrPlant", *(c.model_id for c in registry.CONTROLLERS.values()), "ReferenceGenerator")
 SEQUENCES = int(os.environ.get("WMR_FMI_FUZZ_SEQUENCES", "300"))
-SEED = 20260125
+C_SEQUENCES = int(os.environ.get("WMR_FMI_FUZZ_C_SEQUENCES", "40"))
+SEED = driver.SEED
 OK, ERROR = 0, 3
 
 
@@ -49,7 +58,7 @@ def _job(built, fmi: int, model: str, tmp: Path, sequences: int) -> Path:
 def test_random_call_sequences_through_fmpy(built, tmp_path_factory, fmi, model):
     job = _job(built, fmi, model, tmp_path_factory.mktemp("fmi-fuzz"), SEQUENCES)
     proc = subprocess.run([sys.executable, str(CHILD), str(job)], capture_output=True, text=True,
-                          timeout=600, cwd=ROOT)
+                          timeout=600, cwd=ROOT, stdin=subprocess.DEVNULL)
     lines = [json.loads(ln) for ln in proc.stdout.splitlines() if ln.startswith("{")]
     last_seq = next((ln["seq"] for ln in reversed(lines) if "seq" in ln), None)
     assert proc.returncode == 0 and lines and lines[-1].get("done"), (
@@ -63,6 +72,43 @@ def test_random_call_sequences_through_fmpy(built, tmp_path_factory, fmi, model)
     assert report["closed_run_ok"] and report["same_closed_run"], "the sequences left state behind"
     print(f"fmi {fmi} {model}: {report['sequences']} sequences, {report['calls']} calls, "
           f"{report['instances']} instances, statuses {report['statuses']}, {report['seconds']:.1f} s")
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory):
+    host = driver.compile_c_host(tmp_path_factory.mktemp("c-host"))
+    if host is None:
+        pytest.skip("no C compiler (cc) for tests/c_host/host.c")
+    return host
+
+
+@pytest.mark.slow
+@pytest.mark.fuzz
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("model", MODELS)
+def test_random_call_sequences_through_the_c_host(built, c_host, tmp_path, fmi, model):
+    """The first C_SEQUENCES sequences, recorded through fmpy, made again by the C host, where
+    the shim starts Python itself: the same status for every call (so the same checks hold),
+    the same values for every get, a log message with every Discard and Error, no signal, no
+    hang, and the closing run of a fresh instance equal to fmpy's bit for bit."""
+    fmu = (built.fmus if fmi == 2 else built.fmus3) / f"{model}.fmu"
+    job = driver.make_job(fmu, fmi, tmp_path, C_SEQUENCES)
+    ops = tmp_path / "ops.txt"
+    report, last, proc = driver.run_fmpy(job, timeout=600, record=ops)
+    assert driver.fmpy_problems(report, C_SEQUENCES) == [], (last, proc.stderr[-2000:])
+    problems, stats = driver.run_c(c_host, ops, timeout=300)
+    assert problems == [], "\n".join(problems)
+    assert stats["sequences"] == C_SEQUENCES and stats["calls"] >= 8 * C_SEQUENCES, stats
+    # the op list holds what the issue asks for: wild values, bad steps, unknown value references
+    lines = [ln.split() for ln in ops.read_text().splitlines()]
+    steps = [float(ln[3]) for ln in lines if ln[0] == "step"]
+    assert min(steps) < 0 and 0.0 in steps and max(steps) >= 1e308 and any(h != h for h in steps)
+    values = {w for ln in lines if ln[0] == "setr" for w in ln[4 + int(ln[3]):]}
+    assert {"nan", "inf", "-inf", "1e+308"} <= values, values
+    assert any(str(2 ** 32 - 1) in ln for ln in lines if ln[0] in ("setr", "getr"))
+    assert {"term", "reset", "reload", "free", "ser"} <= {ln[0] for ln in lines}
+    print(f"fmi {fmi} {model}: {stats['sequences']} sequences, {stats['calls']} calls through the C host, "
+          f"{stats['seconds']:.1f} s")
 
 
 # --- regressions of what the sequences found ----------------------------------------------------
