@@ -105,7 +105,9 @@ def test_random_call_sequences_through_the_c_host(built, c_host, tmp_path, fmi, 
     assert min(steps) < 0 and 0.0 in steps and max(steps) >= 1e308 and any(h != h for h in steps)
     values = {w for ln in lines if ln[0] == "setr" for w in ln[4 + int(ln[3]):]}
     assert {"nan", "inf", "-inf", "1e+308"} <= values, values
-    assert any(str(2 ** 32 - 1) in ln for ln in lines if ln[0] in ("setr", "getr"))
+    known = {v.valueReference for v in read_model_description(str(fmu)).modelVariables}
+    refs = {int(w) for ln in lines if ln[0] in ("setr", "getr") for w in ln[4:4 + int(ln[3])]}
+    assert refs - known, "no unknown value reference"
     assert {"term", "reset", "reload", "free", "ser"} <= {ln[0] for ln in lines}
     print(f"fmi {fmi} {model}: {stats['sequences']} sequences, {stats['calls']} calls through the C host, "
           f"{stats['seconds']:.1f} s")
