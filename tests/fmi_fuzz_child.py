@@ -87,6 +87,9 @@ class Host:
         self.n_loads = 0
         self._lib = None
         self.strs = _string_pool(self.job["unzipdir"]) if self.strings else []
+        names = {x.name: x.valueReference for x in v}
+        # the ReferenceGenerator's path branch: curve = 0 and a path file that exists
+        self.path_branch = (names["curve"], names["path_file"]) if {"curve", "path_file"} <= set(names) else None
 
     # --- instances ------------------------------------------------------------------------
     def reload(self):
@@ -242,6 +245,8 @@ class Runner:
         n_calls = rng.randint(1, 40)
         legal_start = rng.random() < 0.5       # half the time a proper initialization first
         plan = ["setup", "enter", "param", "exit"] if legal_start else []
+        if legal_start and h.path_branch and rng.random() < 0.3:
+            plan.insert(2, "path")     # only then, so that the other FMUs keep their sequences
         for k in range(n_calls + len(plan)):
             live = [i for i in insts if i.alive]
             if not live:
@@ -391,6 +396,20 @@ class Runner:
             bad = not _known(vrs, set(h.ints))
             late = ph not in ("instantiated", "init", "init?", "?") and bool(vrs)   # every Integer is a parameter
             self.check(seq, f"setInteger({vrs}, {vals})", st, n0, must_fail=bad or late)
+        elif op == "path":                  # curve = 0 and the good path file, in initialization mode
+            curve, path_file = h.path_branch
+            from ctypes import c_char_p, c_int, c_uint
+            n1 = (1,) if fmi3 else ()
+            self._line(f"seti {S} 1 1 {curve} 0")
+            st = f["fmi3SetInt32" if fmi3 else "fmi2SetInteger"](c, inst._arr(c_uint, [curve]), 1,
+                                                                 inst._arr(c_int, [0]), *n1)
+            self.check(seq, "setInteger(curve = 0)", st, n0, must_ok=ph in ("init", "init?"))
+            n1_log = len(h.messages)
+            good = h.strs[1]
+            self._line(f"sstr {S} 1 1 {path_file} {good.hex()}")
+            st = f["fmi3SetString" if fmi3 else "fmi2SetString"](c, inst._arr(c_uint, [path_file]), 1,
+                                                                 (c_char_p * 1)(good), *n1)
+            self.check(seq, f"setString(path_file = {good!r})", st, n1_log, must_ok=ph in ("init", "init?"))
         elif op in ("sstr", "gstr"):         # String variables: ReferenceGenerator's path_file
             vrs = _vr_list(h, rng, h.strings)
             n_vals = len(vrs)
