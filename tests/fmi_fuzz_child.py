@@ -2,8 +2,10 @@
 their raw functions), run as a child process by tests/test_fuzz_fmi.py so that a crash kills
 this process, not pytest.
 
-    python tests/fmi_fuzz_child.py JOB.json            # JOB: {"fmu", "unzipdir", "fmi", "seed", "sequences"}
+    python tests/fmi_fuzz_child.py JOB.json            # JOB: {"fmu", "unzipdir", "fmi", "seed", "sequences"[, "start"]}
     python tests/fmi_fuzz_child.py JOB.json --only K   # sequence K alone, every call printed
+    python tests/fmi_fuzz_child.py JOB.json --record OPS   # also write the calls as tests/c_host/host.c's
+                                                           # op list OPS, and what they returned to OPS.json
 
 Sequence k comes from random.Random(f"{seed}:{k}"): it replays alone.  Each sequence
 instantiates (loggingOn), then makes 1-40 calls drawn from: the lifecycle in any order
@@ -11,8 +13,12 @@ instantiates (loggingOn), then makes 1-40 calls drawn from: the lifecycle in any
 type with known, unknown and mixed value references, NaN, inf and 1e308 values, wrong array
 lengths where the API takes them (FMI 3.0 nValues), doStep at right and wrong times with
 zero, negative, denormal, huge and non-finite step sizes, FMU states (get, set, free,
-serialize, deserialize a cut copy); every instance still alive is freed at the end.  Never
-a call into a freed instance (undefined in C and in FMI) or a NULL state.
+serialize, deserialize a cut copy), String values (where the FMU has a String variable: the
+ReferenceGenerator's path_file, good, missing, devices, not UTF-8, printf directives, 5000
+characters); every instance still alive is freed at the end.  Sequences start..start+N-1
+run; one in RELOAD_EVERY starts with the library unloaded and loaded again (the others share
+one load, as a host that instantiates many times does).  Never a call into a freed instance
+(undefined in C and in FMI) or a NULL state.
 
 Checked on every call (violations are reported, with the sequence number):
   * the status is OK, Warning, Discard or Error: never Fatal, never anything else;
@@ -21,7 +27,8 @@ Checked on every call (violations are reported, with the sequence number):
     a parameter set after initialization, a time that is not the next communication point,
     a step size that is not positive and finite, FMI 3.0 nValues that differ from the
     number of (scalar) value references: Discard or Error, never OK;
-  * get of known value references: OK.
+  * get of known value references: OK;
+  * no call leaves the instance dead (the wrapper's fatal), but those of types without variables.
 At the end the same short closed run as at the start (instantiate, initialize, 20 steps)
 must give the same outputs bit for bit: no call left state behind in the interpreter.
 
