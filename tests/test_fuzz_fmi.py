@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import json
+import math
 import os
 import subprocess
 import sys
@@ -102,7 +103,9 @@ def test_random_call_sequences_through_the_c_host(built, c_host, tmp_path, fmi, 
     # the op list holds what the issue asks for: wild values, bad steps, unknown value references
     lines = [ln.split() for ln in ops.read_text().splitlines()]
     steps = [float(ln[3]) for ln in lines if ln[0] == "step"]
-    assert min(steps) < 0 and 0.0 in steps and max(steps) >= 1e308 and any(h != h for h in steps)
+    finite = [h for h in steps if math.isfinite(h)]
+    assert min(finite) < 0 and 0.0 in finite and max(finite) >= 1e308, sorted(finite)
+    assert any(math.isnan(h) for h in steps) and math.inf in steps
     values = {w for ln in lines if ln[0] == "setr" for w in ln[4 + int(ln[3]):]}
     assert {"nan", "inf", "-inf", "1e+308"} <= values, values
     known = {v.valueReference for v in read_model_description(str(fmu)).modelVariables}
