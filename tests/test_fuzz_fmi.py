@@ -1,17 +1,23 @@
-"""Random FMI call sequences on every FMU (WmrPlant and every controller; FMI 2.0 and 3.0) through fmpy's low-level API, each FMU in a child process (tests/fmi_fuzz_child.py,
-which says what the sequences hold and what is checked on every call), and one regression
-test for each bug they found in fmu_src/.
+"""Random FMI call sequences on every FMU (WmrPlant, every controller and the ReferenceGenerator;
+FMI 2.0 and 3.0) through fmpy's low-level API, each FMU in a child process (tests/fmi_fuzz_child.py,
+which says what the sequences hold and what is checked on every call); the first of the same
+sequences again through the C host (tests/c_host/host.c --ops, tests/fmi_fuzz_driver.py: no
+Python host around, every status and value equal to fmpy's); and one regression test for
+each bug they found in fmu_src/.
 
-Sequences per FMU: WMR_FMI_FUZZ_SEQUENCES (default 300, 6-10 s per FMU on a loaded 2-core
-machine; 700 took 15-25 s); the seed is fixed, so CI runs the same sequences.  These
-replace the hypothesis call sequences test_fmus.py had (25 programs of up to 4 sequences per
-FMU, checking only that no call was fatal): the same FMUs, more sequences, stricter checks.
-A failing sequence K replays alone: ``python tests/fmi_fuzz_child.py JOB.json --only K``.
+Sequences per FMU: WMR_FMI_FUZZ_SEQUENCES through fmpy (default 300, 3-6 s per FMU on a loaded
+2-core machine) and WMR_FMI_FUZZ_C_SEQUENCES through the C host (default 40, 2-4 s per FMU);
+the seed is fixed, so CI runs the same sequences.  ``python tools/fmi_fuzz.py`` runs 10 000
+and 300 per FMU (docs/testing.md has its figures).  These replace the hypothesis call
+sequences test_fmus.py had (25 programs of up to 4 sequences per FMU, checking only that no
+call was fatal): the same FMUs, more sequences, stricter checks.  A failing sequence K
+replays alone: ``python tests/fmi_fuzz_child.py JOB.json --only K``.
 """
 from __future__ import annotations
 
 import ctypes
 import json
+import math
 import os
 import subprocess
 import sys
@@ -22,12 +28,16 @@ from fmpy import extract, read_model_description
 
 from controller import registry
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fmi_fuzz_driver as driver  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 CHILD = ROOT / "tests" / "fmi_fuzz_child.py"
-# the plant and every controller of the registry (ASMC, DOSM, CT-PID, Kanayama-PI, ...)
-MODELS = ("WmrPlant", *(c.model_id for c in registry.CONTROLLERS.values()))
+# the plant, every controller of the registry (ASMC, DOSM, CT-PID, Kanayama-PI, ...) and the reference
+MODELS = ("WmrPlant", *(c.model_id for c in registry.CONTROLLERS.values()), "ReferenceGenerator")
 SEQUENCES = int(os.environ.get("WMR_FMI_FUZZ_SEQUENCES", "300"))
-SEED = 20260125
+C_SEQUENCES = int(os.environ.get("WMR_FMI_FUZZ_C_SEQUENCES", "40"))
+SEED = driver.SEED
 OK, ERROR = 0, 3
 
 
@@ -49,7 +59,7 @@ def _job(built, fmi: int, model: str, tmp: Path, sequences: int) -> Path:
 def test_random_call_sequences_through_fmpy(built, tmp_path_factory, fmi, model):
     job = _job(built, fmi, model, tmp_path_factory.mktemp("fmi-fuzz"), SEQUENCES)
     proc = subprocess.run([sys.executable, str(CHILD), str(job)], capture_output=True, text=True,
-                          timeout=600, cwd=ROOT)
+                          timeout=600, cwd=ROOT, stdin=subprocess.DEVNULL)
     lines = [json.loads(ln) for ln in proc.stdout.splitlines() if ln.startswith("{")]
     last_seq = next((ln["seq"] for ln in reversed(lines) if "seq" in ln), None)
     assert proc.returncode == 0 and lines and lines[-1].get("done"), (
@@ -63,6 +73,47 @@ def test_random_call_sequences_through_fmpy(built, tmp_path_factory, fmi, model)
     assert report["closed_run_ok"] and report["same_closed_run"], "the sequences left state behind"
     print(f"fmi {fmi} {model}: {report['sequences']} sequences, {report['calls']} calls, "
           f"{report['instances']} instances, statuses {report['statuses']}, {report['seconds']:.1f} s")
+
+
+@pytest.fixture(scope="module")
+def c_host(tmp_path_factory):
+    host = driver.compile_c_host(tmp_path_factory.mktemp("c-host"))
+    if host is None:
+        pytest.skip("no C compiler (cc) for tests/c_host/host.c")
+    return host
+
+
+@pytest.mark.slow
+@pytest.mark.fuzz
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("model", MODELS)
+def test_random_call_sequences_through_the_c_host(built, c_host, tmp_path, fmi, model):
+    """The first C_SEQUENCES sequences, recorded through fmpy, made again by the C host, where
+    the shim starts Python itself: the same status for every call (so the same checks hold),
+    the same values for every get, a log message with every Discard and Error, no signal, no
+    hang, and the closing run of a fresh instance equal to fmpy's bit for bit."""
+    fmu = (built.fmus if fmi == 2 else built.fmus3) / f"{model}.fmu"
+    job = driver.make_job(fmu, fmi, tmp_path, C_SEQUENCES)
+    ops = tmp_path / "ops.txt"
+    report, last, proc = driver.run_fmpy(job, timeout=600, record=ops)
+    assert driver.fmpy_problems(report, C_SEQUENCES) == [], (last, proc.stderr[-2000:])
+    problems, stats = driver.run_c(c_host, ops, timeout=300)
+    assert problems == [], "\n".join(problems)
+    assert stats["sequences"] == C_SEQUENCES and stats["calls"] >= 8 * C_SEQUENCES, stats
+    # the op list holds what the issue asks for: wild values, bad steps, unknown value references
+    lines = [ln.split() for ln in ops.read_text().splitlines()]
+    steps = [float(ln[3]) for ln in lines if ln[0] == "step"]
+    finite = [h for h in steps if math.isfinite(h)]
+    assert min(finite) < 0 and 0.0 in finite and max(finite) >= 1e308, sorted(finite)
+    assert any(math.isnan(h) for h in steps) and math.inf in steps
+    values = {w for ln in lines if ln[0] == "setr" for w in ln[4 + int(ln[3]):]}
+    assert {"nan", "inf", "-inf", "1e+308"} <= values, values
+    known = {v.valueReference for v in read_model_description(str(fmu)).modelVariables}
+    refs = {int(w) for ln in lines if ln[0] in ("setr", "getr") for w in ln[4:4 + int(ln[3])]}
+    assert refs - known, "no unknown value reference"
+    assert {"term", "reset", "reload", "free", "ser"} <= {ln[0] for ln in lines}
+    print(f"fmi {fmi} {model}: {stats['sequences']} sequences, {stats['calls']} calls through the C host, "
+          f"{stats['seconds']:.1f} s")
 
 
 # --- regressions of what the sequences found ----------------------------------------------------
@@ -178,3 +229,50 @@ def test_fmi3_first_step_at_an_absurd_time_fails_without_a_fatal(built, tmp_path
         assert h.f["fmi3GetFloat64"](h.c, vr, 1, (ctypes.c_double * 1)(), 1) == OK   # not dead
     finally:
         h.close()
+
+
+_BAD_STRINGS_CHILD = r"""
+import ctypes, json, sys
+sys.path.insert(0, sys.argv[2])
+import fmi_fuzz_child as fc
+h = fc.Host(json.loads(open(sys.argv[1]).read()))
+i = h.instantiate()
+f, c, pre = i.f, i.c, "fmi3" if h.fmi == 3 else "fmi2"
+n = (1,) if h.fmi == 3 else ()
+vr = (ctypes.c_uint * 1)(h.strings[0])
+def set_str(value):
+    return f[pre + "SetString"](c, vr, 1, (ctypes.c_char_p * 1)(value), *n)
+def get_str():
+    out = (ctypes.c_char_p * 1)()
+    return f[pre + "GetString"](c, vr, 1, out, *n), out[0]
+for value in (b"\xff\xfe", b"ok\xed\xa0\x80", None):
+    print(set_str(value), h.messages[-1][1] if h.messages else "", flush=True)
+print(*get_str(), flush=True)
+print(set_str("\u00fcber.csv".encode()), *get_str(), flush=True)
+out = (ctypes.c_double * 1)()
+real = "fmi3GetFloat64" if h.fmi == 3 else "fmi2GetReal"
+print(f[real](c, None, 1, out, *n), h.messages[-1][1], flush=True)
+print(f[real](c, (ctypes.c_uint * 1)(h.outputs[0]), 1, None, *n), h.messages[-1][1], flush=True)
+i.free()
+"""
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_strings_that_are_not_utf8_or_null_and_null_arrays_are_errors(built, tmp_path, fmi):
+    """A path_file that is not UTF-8 made pythonfmu's wrapper call set_string with a Python error
+    pending: the instance failed fatally (an AttributeError), every later call refused; a NULL
+    string or array would have crashed the host.  The status shim refuses them (fmi_strings.h)."""
+    job = _job(built, fmi, "ReferenceGenerator", tmp_path, 0)
+    proc = subprocess.run([sys.executable, "-c", _BAD_STRINGS_CHILD, str(job), str(ROOT / "tests")],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = proc.stdout.splitlines()
+    call = f"fmi{fmi}SetString"
+    assert lines[0] == f"{ERROR} {call}: value 0 is not UTF-8 (byte 0 is 0xff); FMI strings are UTF-8", lines
+    assert lines[1] == f"{ERROR} {call}: value 0 is not UTF-8 (byte 2 is 0xed); FMI strings are UTF-8", lines
+    assert lines[2] == f"{ERROR} {call}: value 0 is a NULL pointer, not a string", lines
+    assert lines[3] == f"{OK} b''", lines                          # the instance lives, path_file unset
+    assert lines[4] == f"{OK} {OK} {'über.csv'.encode()!r}", lines
+    real = "fmi3GetFloat64" if fmi == 3 else "fmi2GetReal"
+    assert lines[5] == f"{ERROR} {real}: 1 value references in a NULL array", lines
+    assert lines[6] == f"{ERROR} {real}: 1 values in a NULL array", lines
