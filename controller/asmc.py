@@ -13,10 +13,10 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
-from controller.common import ControllerParams, Measurement, saturate, sgn, tracking_error
+from controller.common import ControllerParams, Measurement, float_pair, saturate, sgn, tracking_error
 from controller.estimator import EstimatorParams, PointEstimator
 from controller.reference import Sample, offset_point
-from plant.params import param
+from plant.params import interpreted, param
 from plant.robot import coriolis_gain, mass_matrix
 
 DERIV_SENSORS = 0
@@ -31,7 +31,12 @@ ESTIMATOR_OFF = 0
 ESTIMATOR_KALMAN = 1
 ESTIMATOR_KALMAN_D1 = 2
 
+# Fixed-length tuples of floats: a compiled law (fmu_src/compile.py) keeps them as C doubles.
+Pair = Tuple[float, float]
+Quad = Tuple[float, float, float, float]
 
+
+@interpreted
 @dataclass(frozen=True)
 class AsmcGains(ControllerParams):
     """Gains of the ASMC and its observer; the inherited fields are its nominal model and reference."""
@@ -87,6 +92,7 @@ class AsmcGains(ControllerParams):
                              "torque achieves (back-calculation)", choices={0: "off", 1: "back-calculation"})
 
 
+@interpreted
 @dataclass(frozen=True)
 class AsmcParams(EstimatorParams, AsmcGains):
     """Gains of the ASMC, its observer and its estimator; the inherited fields are its nominal
@@ -106,7 +112,8 @@ class AsmcParams(EstimatorParams, AsmcGains):
                               lo=0.0, hi=10.0)
 
 
-def sliding_variable(p: "AsmcParams", x1, x2, x2d, xi1, xi2):
+def sliding_variable(p: "AsmcParams", x1: Pair, x2: Pair, x2d: Pair, xi1: Pair,
+                     xi2: Pair) -> Tuple[Pair, Pair]:
     """Observer (16)'s xi2_dot at the sample and the sliding variable s of eq (19), both 2-tuples.
 
     xi2_dot = -a2 tanh(b (xi1 - x1)) (m/s2); s = x2_dot + k2 (x2 + xi2) + k1 x1 + xi2_dot (m/s2).
@@ -154,17 +161,18 @@ class Asmc:
 
     def set_state(self, st) -> None:
         self.started = bool(st["started"])
-        self.xi1, self.xi2, self.tau2 = (tuple(float(v) for v in st[k]) for k in ("xi1", "xi2", "tau2"))
-        self.filt = tuple(float(v) for v in st["filt"])
-        self.tau = tuple(float(v) for v in st["tau"])
-        self.eso = tuple(float(v) for v in st.get("eso", (0.0,) * 4))
-        self.pose_f = tuple(float(v) for v in st.get("pose_f", (0.0,) * 4))
+        self.xi1, self.xi2, self.tau2 = float_pair(st["xi1"]), float_pair(st["xi2"]), float_pair(st["tau2"])
+        f0, f1, f2, f3, f4, f5 = (float(v) for v in st["filt"])
+        self.filt = (f0, f1, f2, f3, f4, f5)
+        self.tau = float_pair(st["tau"])
+        self.eso = _quad(st.get("eso", (0.0,) * 4))
+        self.pose_f = _quad(st.get("pose_f", (0.0,) * 4))
         self.diag = {k: float(v) for k, v in st["diag"].items()}
         if "est" in st:
             self.est.set_state(st["est"])
 
     # --- the pieces of the law --------------------------------------------------
-    def _pose_derivatives(self, m: Measurement, h: float):
+    def _pose_derivatives(self, m: Measurement, h: float) -> Tuple[Pair, Pair, Pair]:
         """Position, velocity and acceleration of P (world frame) from the chosen sensors."""
         d = self.p.d
         c, s = math.cos(m.theta), math.sin(m.theta)
@@ -243,7 +251,7 @@ class Asmc:
         self.tau = tau
         return tau
 
-    def _tau2_mean(self, h: float, sv) -> Tuple[float, float]:
+    def _tau2_mean(self, h: float, sv: Pair) -> Pair:
         """Mean of tau2(t) over [t, t + h] by the exact solution of (22) with sgn(s) held.
 
         The torque held over the period is the period's mean of the continuous law.
@@ -256,7 +264,7 @@ class Asmc:
         kk = (p.eps + p.k3 + p.mu) / p.alpha * (1.0 - frac)
         return (frac * self.tau2[0] - kk * sgn(sv[0]), frac * self.tau2[1] - kk * sgn(sv[1]))
 
-    def _advance(self, h: float, x1, x2, sv) -> None:
+    def _advance(self, h: float, x1: Pair, x2: Pair, sv: Pair) -> None:
         """tau2 by (22) exactly over h (sgn held); observer (16) by RK4 with x1, x2 held."""
         p = self.p
         K = p.eps + p.k3 + p.mu
@@ -341,7 +349,7 @@ class Asmc:
         self.tau = tau
         return tau
 
-    def _errors_of_p(self, ref: Sample, pP, vP):
+    def _errors_of_p(self, ref: Sample, pP: Pair, vP: Pair) -> Tuple[Pair, Pair, Pair, Pair, bool]:
         """(z_P_ddot, x1, x1_dot, x2, first) of eqs (6)-(8) at P from its position and velocity
         (m, m/s); on the first sample the observer (16) starts at x1 with xi2(0) of notes item 12."""
         p = self.p
@@ -357,7 +365,7 @@ class Asmc:
             self.xi2 = (-lam * x1[0], -lam * x1[1]) if p.xi2_init == XI2_INIT_LAMBDA else (0.0, 0.0)
         return zp_ddot, x1, x1d, x2, first
 
-    def _reaching_torque(self, h: float, sv, D2, tau1, hinv):
+    def _reaching_torque(self, h: float, sv: Pair, D2: Pair, tau1: Pair, hinv: Quad) -> Tuple[Pair, Pair]:
         """tau2 of eq (22) over the period and the torque of eq (20), M h^-1 (tau1 + tau2), N.m;
         returns (torque, tau2 for the next period).
 
@@ -452,7 +460,7 @@ class Asmc:
         self.tau = tau
         return tau
 
-    def _accel_model(self, theta, omega, vP, tau_a, hm, hinv):
+    def _accel_model(self, theta: float, omega: float, vP: Pair, tau_a: Pair, hm: Quad, hinv: Quad) -> Pair:
         """a_P without the disturbance: -omega (dh/dtheta) phi_dot + h M^-1 (B phi_dot - tau_a)
         with phi_dot = -h^-1 v_P (rigid body, no slip; the derivative of notes item 9)."""
         phi = _mv(hinv, vP)
@@ -462,7 +470,7 @@ class Asmc:
         hdp = _mv(self._h_dtheta(theta), phi)
         return (hb[0] - omega * hdp[0], hb[1] - omega * hdp[1])
 
-    def _filter_pose(self, pP, vP, h: float):
+    def _filter_pose(self, pP: Pair, vP: Pair, h: float) -> Pair:
         """Position of P: predicted with the measured velocity, corrected toward the measurement."""
         if self.p.t_pose_filter <= 0.0:
             return pP
@@ -479,7 +487,8 @@ class Asmc:
         self.pose_f = (px, py, vP[0], vP[1])
         return px, py
 
-    def _known_terms(self, theta, omega, vP, x1d, zp_ddot, x2, hm, hinv):
+    def _known_terms(self, theta: float, omega: float, vP: Pair, x1d: Pair, zp_ddot: Pair, x2: Pair, hm: Quad,
+                     hinv: Quad) -> Pair:
         """F in x2_dot = F + E tau + D2: the paper's P x2 (item 11) or the rigid-body terms.
 
         Rigid body without slip: p_P_dot = -h phi_dot, so phi_dot = -h^-1 p_P_dot and
@@ -499,7 +508,7 @@ class Asmc:
         return (zp_ddot[0] + lam * x1d[0] + omega * hdp[0] - hb[0],
                 zp_ddot[1] + lam * x1d[1] + omega * hdp[1] - hb[1])
 
-    def _h_dtheta(self, theta: float):
+    def _h_dtheta(self, theta: float) -> Quad:
         """d h_w / d theta, row-major 4-tuple."""
         p = self.p
         c, s = math.cos(theta), math.sin(theta)
@@ -508,12 +517,12 @@ class Asmc:
         return (s * r2 + d * c * rb, s * r2 - d * c * rb,
                 -(c * r2 - d * s * rb), -(c * r2 + d * s * rb))
 
-    def _eso_gains(self, h: float):
+    def _eso_gains(self, h: float) -> Pair:
         """(L1, L2) of the discrete ESO with both poles at z = exp(-eso_bw h)."""
         z = math.exp(-self.p.eso_bw * h)
         return 1.0 - z * z, (1.0 - z) * (1.0 - z) / h
 
-    def _eso_correct(self, x2, h: float):
+    def _eso_correct(self, x2: Pair, h: float) -> Pair:
         """Correct the ESO with the measured x2; returns the D2 estimate (m/s2)."""
         l1, l2 = self._eso_gains(h)
         xp, yp, dx, dy = self.eso
@@ -521,12 +530,12 @@ class Asmc:
         self.eso = (xp + l1 * ex, yp + l1 * ey, dx + l2 * ex, dy + l2 * ey)
         return self.eso[2], self.eso[3]
 
-    def _eso_predict(self, h: float, known) -> None:
+    def _eso_predict(self, h: float, known: Pair) -> None:
         """x2 at the next sample from x2_dot = F + E tau_applied + D2, all held over h."""
         xh, yh, dx, dy = self.eso
         self.eso = (xh + h * (known[0] + dx), yh + h * (known[1] + dy), dx, dy)
 
-    def _advance_observer(self, h: float, x1, x2, x1d, x2d) -> None:
+    def _advance_observer(self, h: float, x1: Pair, x2: Pair, x1d: Pair, x2d: Pair) -> None:
         """Observer (16) by RK4 over h with x1, x2 moving at slopes x1d, x2d (0 = held)."""
         p = self.p
         a1, a2, bo = p.a1, p.a2, p.b_obs
@@ -546,7 +555,7 @@ class Asmc:
         self.xi1 = (new1[0], new1[1])
         self.xi2 = (new2[0], new2[1])
 
-    def _h(self, theta: float):
+    def _h(self, theta: float) -> Quad:
         """h_w = -A(theta) T, eq (7) for the offset point (notes item 9), row-major 4-tuple."""
         p = self.p
         c, s = math.cos(theta), math.sin(theta)
@@ -555,7 +564,7 @@ class Asmc:
         return (-(c * r2 - d * s * rb), -(c * r2 + d * s * rb),
                 -(s * r2 + d * c * rb), -(s * r2 - d * c * rb))
 
-    def _h_inverse(self, theta: float):
+    def _h_inverse(self, theta: float) -> Quad:
         """h_w^-1 = -T^-1 A^-1 in closed form; det h_w = -d r^2/(2b), never zero."""
         p = self.p
         c, s = math.cos(theta), math.sin(theta)
@@ -563,11 +572,11 @@ class Asmc:
         return (-(c / r - b * s / (r * d)), -(s / r + b * c / (r * d)),
                 -(c / r + b * s / (r * d)), -(s / r - b * c / (r * d)))
 
-    def _solve_m(self, f):
+    def _solve_m(self, f: Pair) -> Pair:
         det = self.m11 * self.m11 - self.m12 * self.m12
         return ((self.m11 * f[0] - self.m12 * f[1]) / det, (self.m11 * f[1] - self.m12 * f[0]) / det)
 
-    def _record(self, m, ref, x1, xi1, xi2, sv, tau) -> None:
+    def _record(self, m: Measurement, ref: Sample, x1: Pair, xi1: Pair, xi2: Pair, sv: Pair, tau: Pair) -> None:
         ex, ey = tracking_error(m, ref)
         lam = self.p.lam
         dg = self.diag
@@ -624,7 +633,13 @@ def _observer_rk4(z1: float, z2: float, xs: float, vs: float, h: float, a1: floa
     return z1 + h6 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a), z2 + h6 * (k1b + 2.0 * k2b + 2.0 * k3b + k4b)
 
 
-def _mv(a, v):
+def _quad(v) -> Quad:
+    """Four floats of a saved state (fixed length: a compiled law keeps them as C doubles)."""
+    a, b, c, d = v
+    return float(a), float(b), float(c), float(d)
+
+
+def _mv(a: Quad, v: Pair) -> Pair:
     return (a[0] * v[0] + a[1] * v[1], a[2] * v[0] + a[3] * v[1])
 
 

@@ -1,18 +1,34 @@
 """What both controllers share: the measurement they read and small helpers."""
 from __future__ import annotations
 
-from collections import namedtuple
 from dataclasses import dataclass
-from typing import Tuple
+from typing import NamedTuple, Tuple
 
 from controller.reference import CIRCLE, TRAJECTORY_NAMES
-from plant.params import param
+from plant.params import interpreted, param
 from plant.robot import WmrParams
 
-# The plant outputs a controller reads, by the plant's names (plant/wmr.py OUTPUT_NAMES).
-MEAS_NAMES = ("x", "y", "theta", "x_dot", "y_dot", "theta_dot",
-              "x_ddot", "y_ddot", "theta_ddot", "phi_dot_R", "phi_dot_L")
-Measurement = namedtuple("Measurement", MEAS_NAMES)
+
+
+class Measurement(NamedTuple):
+    """The plant outputs a controller reads, by the plant's names (plant/wmr.py OUTPUT_NAMES).
+
+    Declared with types so that a compiled law (fmu_src/compile.py) reads them as C doubles."""
+
+    x: float
+    y: float
+    theta: float
+    x_dot: float
+    y_dot: float
+    theta_dot: float
+    x_ddot: float
+    y_ddot: float
+    theta_ddot: float
+    phi_dot_R: float
+    phi_dot_L: float
+
+
+MEAS_NAMES = Measurement._fields
 
 # Reference inputs used when the controller's trajectory parameter is 0 (FROM_INPUTS): the
 # position and its first three derivatives, then the heading and its first two derivatives
@@ -25,6 +41,7 @@ HEADING_FROM_DERIVATIVES = 0
 HEADING_FROM_INPUTS = 1
 
 
+@interpreted
 @dataclass(frozen=True)
 class ControllerParams(WmrParams):
     """What every controller has: its nominal robot model (WmrParams) and its reference."""
@@ -43,6 +60,12 @@ def reference_inputs(p: ControllerParams, values):
     return tuple(values[:N_REF_POSITION] if p.ref_heading == HEADING_FROM_DERIVATIVES else values[:11])
 
 
+def float_pair(values) -> Tuple[float, float]:
+    """Two floats of a saved state, as a pair of fixed length (a compiled law keeps C doubles)."""
+    a, b = values
+    return float(a), float(b)
+
+
 def sgn(v: float) -> float:
     """Sign with sgn(0) = 0, as in eq (22)."""
     return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
@@ -55,6 +78,6 @@ def saturate(tau: Tuple[float, float], tau_max: float) -> Tuple[float, float]:
     return (min(max(tau[0], -tau_max), tau_max), min(max(tau[1], -tau_max), tau_max))
 
 
-def tracking_error(m: Measurement, ref) -> Tuple[float, float]:
+def tracking_error(m: Measurement, ref: Tuple[float, ...]) -> Tuple[float, float]:
     """e at M in the world frame: reference minus M (m)."""
     return ref[0] - m.x, ref[1] - m.y

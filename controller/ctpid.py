@@ -31,13 +31,14 @@ from typing import Tuple
 from controller.common import ControllerParams, Measurement, saturate, tracking_error
 from controller.kanayama import ANTI_WINDUP_CHOICES, AW_BACK_CALCULATION, AW_OFF
 from controller.reference import Sample, offset_point
-from plant.params import param
+from plant.params import interpreted, param
 from plant.robot import coriolis_gain, mass_matrix
 
 VEL_SENSORS = 0
 VEL_ODOMETRY = 1
 
 
+@interpreted
 @dataclass(frozen=True)
 class CtpidParams(ControllerParams):
     """Gains of the computed-torque PID; the inherited fields are its nominal model and reference.

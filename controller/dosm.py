@@ -14,13 +14,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
-from controller.common import ControllerParams, Measurement, saturate, sgn, tracking_error
+from controller.common import ControllerParams, Measurement, float_pair, saturate, sgn, tracking_error
 from controller.kanayama import kinematic_errors, lyapunov, wheel_command  # noqa: F401 (shared)
 from controller.reference import Sample
-from plant.params import param
+from plant.params import interpreted, param
 from plant.robot import coriolis_gain, mass_matrix
 
 
+@interpreted
 @dataclass(frozen=True)
 class DosmParams(ControllerParams):
     """Gains of the cascade SMC; the inherited fields are its nominal model and reference."""
@@ -51,7 +52,7 @@ class Dosm:
         return {"tau": list(self.tau), "diag": dict(self.diag)}
 
     def set_state(self, st) -> None:
-        self.tau = tuple(float(v) for v in st["tau"])
+        self.tau = float_pair(st["tau"])
         self.diag = {k: float(v) for k, v in st["diag"].items()}
 
     def step(self, t: float, h: float, m: Measurement, ref: Sample) -> Tuple[float, float]:

@@ -27,9 +27,10 @@ import math
 from dataclasses import dataclass
 from typing import List, Optional, Sequence, Tuple
 
-from plant.params import Params, param
+from plant.params import Params, interpreted, param
 
 
+@interpreted
 @dataclass(frozen=True)
 class EstimatorParams(Params):
     """What the user knows of the sensors and what the filter assumes of the disturbance."""
@@ -228,7 +229,8 @@ class PointEstimator:
         self.started = bool(st["started"])
         self.x = [tuple(float(v) for v in ax) for ax in st["x"]]
         self.P = [[float(v) for v in ax] for ax in st["P"]]
-        self.tau_a = tuple(float(v) for v in st["tau_a"])
+        tau_R, tau_L = (float(v) for v in st["tau_a"])
+        self.tau_a = (tau_R, tau_L)
 
     def start(self, pos, vel) -> None:
         """First sample: the state at the measurements, the disturbance unknown (0 +- sigma_dist0)."""
@@ -258,15 +260,15 @@ class PointEstimator:
             self.x[i], self.P[i] = predict_axis(self.x[i], self.P[i], h, u[i], Q, F)
 
     @property
-    def position(self):
+    def position(self) -> Tuple[float, float]:
         return self.x[0][0], self.x[1][0]
 
     @property
-    def velocity(self):
+    def velocity(self) -> Tuple[float, float]:
         return self.x[0][1], self.x[1][1]
 
     @property
-    def disturbance(self):
+    def disturbance(self) -> Tuple[float, float]:
         return self.x[0][2], self.x[1][2]
 
     # --- the motors as the controller knows them ---------------------------------------------

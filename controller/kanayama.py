@@ -29,9 +29,9 @@ from collections import namedtuple
 from dataclasses import dataclass
 from typing import Tuple
 
-from controller.common import ControllerParams, Measurement, saturate, tracking_error
+from controller.common import ControllerParams, Measurement, float_pair, saturate, tracking_error
 from controller.reference import Sample, heading, speed_rate
-from plant.params import param
+from plant.params import interpreted, param
 from plant.robot import coriolis_gain, mass_matrix
 
 AW_OFF = 0
@@ -90,6 +90,7 @@ def wheel_command(p, m: Measurement, ref: Sample) -> WheelCommand:
     return WheelCommand(e_x, e_y, e_th, v, w, vd, vd_dot)
 
 
+@interpreted
 @dataclass(frozen=True)
 class KanayamaParams(ControllerParams):
     """Gains of the kinematic law and the wheel PI loops; the inherited fields are the nominal model.
@@ -150,8 +151,8 @@ class Kanayama:
         return {"integral": list(self.integral), "tau": list(self.tau), "diag": dict(self.diag)}
 
     def set_state(self, st) -> None:
-        self.integral = tuple(float(v) for v in st["integral"])
-        self.tau = tuple(float(v) for v in st["tau"])
+        self.integral = float_pair(st["integral"])
+        self.tau = float_pair(st["tau"])
         self.diag = {k: float(v) for k, v in st["diag"].items()}
 
     def feedforward(self, cmd: WheelCommand, m: Measurement) -> Tuple[float, float]:
@@ -172,8 +173,8 @@ class Kanayama:
         rest = (ff[0] + p.K_p * e_v[0], ff[1] + p.K_p * e_v[1])
         tau_c = (rest[0] + p.K_i * self.integral[0], rest[1] + p.K_i * self.integral[1])
         tau = saturate(tau_c, p.tau_max)
-        self.integral = tuple(pi_anti_windup(self.integral[i], e_v[i], h, tau_c[i], tau[i], p.K_i,
-                                             rest[i], p.anti_windup) for i in (0, 1))
+        self.integral = (pi_anti_windup(self.integral[0], e_v[0], h, tau_c[0], tau[0], p.K_i, rest[0], p.anti_windup),
+                         pi_anti_windup(self.integral[1], e_v[1], h, tau_c[1], tau[1], p.K_i, rest[1], p.anti_windup))
         ex, ey = tracking_error(m, ref)
         dg = self.diag
         dg["e_x"], dg["e_y"] = ex, ey

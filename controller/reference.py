@@ -9,7 +9,8 @@ from __future__ import annotations
 import math
 from typing import Tuple
 
-Sample = Tuple[float, float, float, float, float, float, float, float]
+# 8 values, or 11 with the heading (controller.common.reference_inputs): a compiled law takes any length
+Sample = Tuple[float, ...]
 
 # Integer ids of the built-in curves: the controller FMUs' ``trajectory`` parameter.
 FROM_INPUTS = 0
@@ -115,14 +116,14 @@ def heading(ref: Sample) -> Tuple[float, float, float, float]:
     return math.atan2(yd, xd), th_dot, th_ddot, math.sqrt(v2)
 
 
-def speed_rate(ref) -> float:
+def speed_rate(ref: Sample) -> float:
     """d/dt of v_ref = x_dot cos(theta) + y_dot sin(theta) of a sample with its heading (m/s2)."""
     th, thd = ref[8], ref[9]
     c, s = math.cos(th), math.sin(th)
     return ref[4] * c + ref[5] * s + thd * (ref[3] * c - ref[2] * s)
 
 
-def offset_point(ref: Sample, d: float):
+def offset_point(ref: Sample, d: float) -> Tuple[Tuple[float, float], Tuple[float, float], Tuple[float, float]]:
     """The reference for the point P a distance d ahead of M (notes item 9).
 
     z_P = z + d t_hat(theta_ref), so that M, not P, lands on the path.

@@ -9,7 +9,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Dict, Iterator, Optional, Tuple
+from typing import Any, Dict, Iterator, Optional, Tuple, TypeVar
+
+_C = TypeVar("_C")
+
+
+def interpreted(cls: _C) -> _C:
+    """Keep a class a plain Python class when its module is compiled (fmu_src/compile.py).
+
+    mypyc makes a native class of every class whose only decorators are its own or
+    dataclass; any other decorator keeps the class interpreted.  The parameter dataclasses
+    need that: they are frozen dataclasses over the uncompiled Params, which a native class
+    cannot be.  Uncompiled, it does nothing.
+    """
+    return cls
 
 
 def param(default, unit: str, doc: str, *, lo: Optional[float] = None,

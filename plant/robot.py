@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Tuple
 
-from plant.params import Params, param
+from plant.params import Params, interpreted, param
 
 M11_WHEEL_PRINTED = 0
 M11_WHEEL_DERIVED = 1
@@ -17,6 +17,7 @@ C_PRINTED = 0
 C_DERIVED = 1
 
 
+@interpreted
 @dataclass(frozen=True)
 class WmrParams(Params):
     """Rigid-body parameters of the WMR (paper section 4)."""

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import random
-from typing import List, Optional, Sequence, Tuple
+from typing import Any, List, Optional, Sequence, Tuple
 
 # Measured channels that take noise, their index in plant/wmr.py OUTPUT_NAMES, and the
 # PlantParams field giving their standard deviation.  Draw order = this order.
@@ -43,7 +43,7 @@ def saturate(u: float, limit: float) -> float:
 class Sensors:
     """Turns the true outputs of the plant into what its sensors report."""
 
-    def __init__(self, p):
+    def __init__(self, p: Any):   # a PlantParams (plant/wmr.py imports this module)
         self.p = p
         self.sigmas = tuple(float(getattr(p, f)) for _, _, f in NOISY)
         self.noisy = any(s > 0.0 for s in self.sigmas)

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Sequence, Tuple
 
-from plant.params import param
+from plant.params import interpreted, param
 from plant.robot import WmrParams, coriolis_gain, mass_matrix, slip_gains
 from plant.sensors import Sensors, saturate
 
@@ -54,6 +54,7 @@ OUTPUT_DOCS = (
 )
 
 
+@interpreted
 @dataclass(frozen=True)
 class PlantParams(WmrParams):
     """The true robot, its disturbances, its initial pose and its integrator."""
@@ -98,67 +99,111 @@ class PlantParams(WmrParams):
                                  "between; 0 = every communication step", lo=0.0)
 
 
-def disturbance(t: float, p: PlantParams) -> Tuple[float, float]:
-    """Input disturbance tau_d of eq (27), N.m."""
-    if not p.dist_on or t < p.dist_t_on:
-        return 0.0, 0.0
-    w = p.dist_freq * t
-    return p.dist_bias_R + p.dist_amp_R * math.sin(w), p.dist_bias_L + p.dist_amp_L * math.cos(w)
-
-
-def slips(t: float, p: PlantParams) -> Tuple[float, float, float, float, float, float]:
-    """Slip rates and their derivatives, eq (28) and notes item 7.
-
-    Returns (gamma_dot_R, gamma_dot_L, eta_dot) in m/s and
-    (gamma_ddot_R, gamma_ddot_L, eta_ddot) in m/s2.
-    """
-    if not p.slip_on or t < p.slip_t_on:
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    w = p.slip_freq
-    sw, cw = math.sin(w * t), math.cos(w * t)
-    gr, gl, eta = p.slip_amp_R * sw, p.slip_amp_L * cw, p.eta_dot_slip
-    grd, gld = p.slip_amp_R * w * cw, -p.slip_amp_L * w * sw
-    if p.slip_onset == ONSET_SMOOTH:
-        u = (t - p.slip_t_on) / p.slip_ramp_time
-        if u < 1.0:
-            # C1 smoothstep: the Dirac of the step becomes a finite pulse of the same area
-            sig = u * u * (3.0 - 2.0 * u)
-            sig_dot = 6.0 * u * (1.0 - u) / p.slip_ramp_time
-            return (sig * gr, sig * gl, sig * eta,
-                    sig * grd + sig_dot * gr, sig * gld + sig_dot * gl, sig_dot * eta)
-    return gr, gl, eta, grd, gld, 0.0
+# Fixed-length tuples of floats: a compiled plant (fmu_src/compile.py) keeps them as C doubles.
+State = Tuple[float, float, float, float, float, float, float]
+Pair = Tuple[float, float]
+Triple = Tuple[float, float, float]
+Slips = Tuple[float, float, float, float, float, float]
 
 
 class WmrModel:
-    """Precomputed constants of eq (3) for one parameter set (kept as plain floats)."""
+    """Precomputed constants of eq (3) for one parameter set, and the constants of the
+    disturbance (27) and the slips (28), kept as plain floats (C doubles when compiled)."""
 
-    __slots__ = ("p", "r", "b", "m11", "m12", "det", "beta", "q1", "q2", "c", "g")
+    __slots__ = ("p", "r", "b", "m11", "m12", "det", "beta", "q1", "q2", "c", "g",
+                 "dist_on", "dist_t_on", "dist_bias_R", "dist_bias_L", "dist_amp_R", "dist_amp_L", "dist_freq",
+                 "slip_on", "slip_t_on", "slip_amp_R", "slip_amp_L", "slip_freq", "eta_dot_slip",
+                 "slip_smooth", "slip_ramp_time")
 
-    def __init__(self, p: WmrParams):
+    def __init__(self, p: PlantParams):
         self.p = p
-        self.r, self.b = p.r, p.b
-        self.m11, self.m12 = mass_matrix(p)
-        self.det = self.m11 * self.m11 - self.m12 * self.m12
-        self.beta = coriolis_gain(p)
-        self.q1, self.q2, self.c, self.g = slip_gains(p)
+        self.r: float = p.r
+        self.b: float = p.b
+        m11, m12 = mass_matrix(p)
+        self.m11: float = m11
+        self.m12: float = m12
+        self.det: float = self.m11 * self.m11 - self.m12 * self.m12
+        self.beta: float = coriolis_gain(p)
+        q1, q2, c, g = slip_gains(p)
+        self.q1: float = q1
+        self.q2: float = q2
+        self.c: float = c
+        self.g: float = g
+        self.dist_on: bool = bool(p.dist_on)
+        self.dist_t_on: float = p.dist_t_on
+        self.dist_bias_R: float = p.dist_bias_R
+        self.dist_bias_L: float = p.dist_bias_L
+        self.dist_amp_R: float = p.dist_amp_R
+        self.dist_amp_L: float = p.dist_amp_L
+        self.dist_freq: float = p.dist_freq
+        self.slip_on: bool = bool(p.slip_on)
+        self.slip_t_on: float = p.slip_t_on
+        self.slip_amp_R: float = p.slip_amp_R
+        self.slip_amp_L: float = p.slip_amp_L
+        self.slip_freq: float = p.slip_freq
+        self.eta_dot_slip: float = p.eta_dot_slip
+        self.slip_smooth: bool = p.slip_onset == ONSET_SMOOTH
+        self.slip_ramp_time: float = p.slip_ramp_time
 
-    def solve_m(self, f_r: float, f_l: float) -> Tuple[float, float]:
+    def solve_m(self, f_r: float, f_l: float) -> Pair:
         """M^-1 [f_r, f_l] for the symmetric M of eq (3)."""
         inv = 1.0 / self.det
         return ((self.m11 * f_r - self.m12 * f_l) * inv, (self.m11 * f_l - self.m12 * f_r) * inv)
 
+    def disturbance(self, t: float) -> Pair:
+        """Input disturbance tau_d of eq (27), N.m."""
+        if not self.dist_on or t < self.dist_t_on:
+            return 0.0, 0.0
+        w = self.dist_freq * t
+        return self.dist_bias_R + self.dist_amp_R * math.sin(w), self.dist_bias_L + self.dist_amp_L * math.cos(w)
 
-def derivatives(t, s, tau_R, tau_L, model: WmrModel, p: PlantParams):
+    def slips(self, t: float) -> Slips:
+        """Slip rates and their derivatives, eq (28) and notes item 7.
+
+        Returns (gamma_dot_R, gamma_dot_L, eta_dot) in m/s and
+        (gamma_ddot_R, gamma_ddot_L, eta_ddot) in m/s2.
+        """
+        if not self.slip_on or t < self.slip_t_on:
+            return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        w = self.slip_freq
+        sw, cw = math.sin(w * t), math.cos(w * t)
+        gr, gl, eta = self.slip_amp_R * sw, self.slip_amp_L * cw, self.eta_dot_slip
+        grd, gld = self.slip_amp_R * w * cw, -self.slip_amp_L * w * sw
+        if self.slip_smooth:
+            u = (t - self.slip_t_on) / self.slip_ramp_time
+            if u < 1.0:
+                # C1 smoothstep: the Dirac of the step becomes a finite pulse of the same area
+                sig = u * u * (3.0 - 2.0 * u)
+                sig_dot = 6.0 * u * (1.0 - u) / self.slip_ramp_time
+                return (sig * gr, sig * gl, sig * eta,
+                        sig * grd + sig_dot * gr, sig * gld + sig_dot * gl, sig_dot * eta)
+        return gr, gl, eta, grd, gld, 0.0
+
+
+def disturbance(t: float, p: PlantParams) -> Pair:
+    """Input disturbance tau_d of eq (27) of a parameter set, N.m (WmrModel.disturbance)."""
+    return WmrModel(p).disturbance(t)
+
+
+def slips(t: float, p: PlantParams) -> Slips:
+    """Slip rates and their derivatives of eq (28) of a parameter set (WmrModel.slips)."""
+    return WmrModel(p).slips(t)
+
+
+def derivatives(t: float, s: State, tau_R: float, tau_L: float, model: WmrModel,
+                p: PlantParams) -> Tuple[State, Triple, Pair, Triple, Pair]:
     """Right-hand side of eqs (1)-(3): ds/dt and the world-frame acceleration of M.
 
     Returns (ds, (x_ddot, y_ddot, theta_ddot), (v, omega), slip tuple, tau_d tuple).
     """
-    sl = slips(t, p)
-    td = disturbance(t, p)
-    return _rhs(s, tau_R, tau_L, model, sl, td) + ((sl[0], sl[1], sl[2]), td)
+    sl = model.slips(t)
+    td = model.disturbance(t)
+    ds, acc, vw = _rhs(s, tau_R, tau_L, model, sl, td)
+    return ds, acc, vw, (sl[0], sl[1], sl[2]), td
 
 
-def _rhs(s, tau_R, tau_L, model: WmrModel, sl, td):
+def _rhs(s: State, tau_R: float, tau_L: float, model: WmrModel, sl: Slips,
+         td: Pair) -> Tuple[State, Triple, Pair]:
     """Eqs (1)-(3) given the slips (28) ``sl`` and the disturbance (27) ``td`` at the same time:
     (ds, (x_ddot, y_ddot, theta_ddot), (v, omega)).  RK4's two midpoints share one ``sl``, ``td``."""
     x, y, th, _, _, wr, wl = s
@@ -187,15 +232,22 @@ def _rhs(s, tau_R, tau_L, model: WmrModel, sl, td):
     return ds, (x_ddot, y_ddot, om_dot), (v, om)
 
 
-def lag_derivatives(t, s, u_R, u_L, model, p):
+def _body(s: Tuple[float, ...]) -> State:
+    """The 7 body states of a state with the motor lag's appended."""
+    return s[0], s[1], s[2], s[3], s[4], s[5], s[6]
+
+
+def lag_derivatives(t: float, s: Tuple[float, ...], u_R: float, u_L: float, model: WmrModel,
+                    p: PlantParams) -> Tuple[float, ...]:
     """The body of eqs (1)-(3) driven by the lag states s[7:9], the applied torques (N.m),
     which follow the saturated commands u with time constant motor_lag."""
-    ds = derivatives(t, s[:7], s[7], s[8], model, p)[0]
+    ds = derivatives(t, _body(s), s[7], s[8], model, p)[0]
     T = p.motor_lag
     return ds + ((u_R - s[7]) / T, (u_L - s[8]) / T)
 
 
-def rk4_lag_step(t, s, dt, u_R, u_L, model, p):
+def rk4_lag_step(t: float, s: Tuple[float, ...], dt: float, u_R: float, u_L: float, model: WmrModel,
+                 p: PlantParams) -> Tuple[float, ...]:
     """One RK4 step of the body with the motor lag states appended (9 states)."""
     k1 = lag_derivatives(t, s, u_R, u_L, model, p)
     h2 = 0.5 * dt
@@ -207,22 +259,23 @@ def rk4_lag_step(t, s, dt, u_R, u_L, model, p):
                  for si, a, b_, c, d in zip(s, k1, k2, k3, k4))
 
 
-def rk4_step(t, s, dt, tau_R, tau_L, model, p):
+def rk4_step(t: float, s: State, dt: float, tau_R: float, tau_L: float, model: WmrModel,
+             p: PlantParams) -> State:
     """One classical RK4 step of length dt (s) with the torques held.
 
     Written out over the 7 states: the same operations in the same order as the loop form
     (s + h k, then s + dt/6 (k1 + 2 k2 + 2 k3 + k4)), so the same floats, bit for bit.
     """
     h2 = 0.5 * dt
-    sl, td = slips(t, p), disturbance(t, p)
+    sl, td = model.slips(t), model.disturbance(t)
     a0, a1, a2, a3, a4, a5, a6 = _rhs(s, tau_R, tau_L, model, sl, td)[0]
     x, y, th, pr, pl, wr, wl = s
-    sl, td = slips(t + h2, p), disturbance(t + h2, p)
+    sl, td = model.slips(t + h2), model.disturbance(t + h2)
     b0, b1, b2, b3, b4, b5, b6 = _rhs((x + h2 * a0, y + h2 * a1, th + h2 * a2, pr + h2 * a3, pl + h2 * a4,
                                        wr + h2 * a5, wl + h2 * a6), tau_R, tau_L, model, sl, td)[0]
     c0, c1, c2, c3, c4, c5, c6 = _rhs((x + h2 * b0, y + h2 * b1, th + h2 * b2, pr + h2 * b3, pl + h2 * b4,
                                        wr + h2 * b5, wl + h2 * b6), tau_R, tau_L, model, sl, td)[0]
-    sl, td = slips(t + dt, p), disturbance(t + dt, p)
+    sl, td = model.slips(t + dt), model.disturbance(t + dt)
     d0, d1, d2, d3, d4, d5, d6 = _rhs((x + dt * c0, y + dt * c1, th + dt * c2, pr + dt * c3, pl + dt * c4,
                                        wr + dt * c5, wl + dt * c6), tau_R, tau_L, model, sl, td)[0]
     w = dt / 6.0
@@ -243,7 +296,6 @@ class Plant:
         # and none of their tests sit on the path that runs every step
         self.ideal = (p.tau_limit <= 0.0 and p.motor_lag <= 0.0 and self.sensors.ideal
                       and p.sensor_period <= 0.0)
-        self.step = self._step_ideal if self.ideal else self._step_lab
         self.reset()
 
     def reset(self, t0: float = 0.0) -> None:
@@ -274,12 +326,12 @@ class Plant:
         """Advance from t to t + h (s) with the commanded torques (N.m) held, RK4 with
         n_substeps; the motors apply them through tau_limit and motor_lag.
 
-        (An instance's ``step`` is _step_ideal or _step_lab, chosen in __init__.)"""
-        self._step_lab(t, h, tau_R, tau_L)
-
-    def _step_ideal(self, t: float, h: float, tau_R: float, tau_L: float) -> None:
-        """step() with no torque limit, no motor lag and ideal sensors sampled every step:
-        the outputs are the truth (the same floats _step_lab gives then)."""
+        With no torque limit, no motor lag and ideal sensors sampled every step (``ideal``,
+        chosen in __init__) the outputs are the truth: the same floats _step_lab gives then,
+        without its tests on the path that runs every step."""
+        if not self.ideal:
+            self._step_lab(t, h, tau_R, tau_L)
+            return
         p = self.p
         n = p.n_substeps
         dt = h / n
@@ -300,7 +352,7 @@ class Plant:
         p = self.p
         n = p.n_substeps
         dt = h / n
-        s = self.state
+        s: Tuple[float, ...] = self.state
         if p.tau_limit > 0.0:
             tau_R, tau_L = saturate(tau_R, p.tau_limit), saturate(tau_L, p.tau_limit)
         lag = p.motor_lag > 0.0
@@ -309,17 +361,18 @@ class Plant:
         for i in range(n):
             ti = t + i * dt
             if not self.impulse_done and ti + dt > p.slip_t_on:
-                self.state = s[:7]
+                self.state = _body(s)
                 self._apply_impulse()
                 s = self.state + s[7:]
             if lag:
                 s = rk4_lag_step(ti, s, dt, tau_R, tau_L, self.model, p)
             else:
-                s = rk4_step(ti, s, dt, tau_R, tau_L, self.model, p)
-        self.state = s[:7]
+                s = rk4_step(ti, _body(s), dt, tau_R, tau_L, self.model, p)
+        self.state = _body(s)
         self.t = t + h
-        self.tau = s[7:] if lag else (tau_R, tau_L)
+        self.tau = (s[7], s[8]) if lag else (tau_R, tau_L)
         truth = self._truth()
+        meas: Sequence[float]
         if p.sensor_period <= 0.0 or self.t - self.t_sample >= p.sensor_period * (1.0 - 1e-9):
             meas = self.sensors.measure(truth, self.t - self.t_sample)[:N_MEASURED]
             self.t_sample = self.t
@@ -351,8 +404,10 @@ class Plant:
 
     def set_state(self, st) -> None:
         self.t = float(st["t"])
-        self.state = tuple(float(v) for v in st["state"])
-        self.tau = tuple(float(v) for v in st["tau"])
+        x, y, th, pr, pl, wr, wl = (float(v) for v in st["state"])
+        self.state = (x, y, th, pr, pl, wr, wl)
+        tau_R, tau_L = (float(v) for v in st["tau"])
+        self.tau = (tau_R, tau_L)
         self.impulse_done = bool(st["impulse_done"])
         # a state from get_state() has all below; one written by hand (t, state, tau,
         # impulse_done) starts the sensors afresh at this pose
