@@ -21,6 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import cosim  # noqa: I001 -- first: loads the compiled models, if any, before plant/controller
 from controller import registry
 from cosim import sweeps
 

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 from typing import List, Optional, Sequence
 
+import cosim  # noqa: I001 -- first: loads the compiled models, if any, before plant/controller
 from controller import registry
 from cosim import scenarios as scn
 from cosim.engine.checks import (UsageError, check_controller_period, check_controllers, check_fmu_dir,
@@ -72,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
                     help="write FILE.repaired.rrd: a verified copy of a recording cut by a kill, with "
                          "every block it holds; then exit")
     ap.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ap.add_argument("-v", "--verbose", action="store_true", help="say whether the host runs compiled models")
     ap.add_argument("--list", action="store_true", help="list scenarios and parameters, then exit")
     ap.add_argument("--ssp", type=Path, metavar="FILE.ssp",
                     help="run the system of an SSP file (its FMUs, connections, ParameterBindings, "
@@ -281,6 +283,8 @@ def _run_ssp(args) -> int:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
+    if args.verbose or cosim.MODELS_NOTE:
+        print(f"models: {cosim.MODELS}", file=sys.stderr)
     if args.list:
         return _list()
     if args.repair is not None:
