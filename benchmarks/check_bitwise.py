@@ -2,8 +2,13 @@
 
   python benchmarks/check_bitwise.py run OUT [--stop-time S]   # the check's runs, into OUT
   python benchmarks/check_bitwise.py compare REF OUT           # every float equal (==), or exit 1
+  python benchmarks/check_bitwise.py inprocess OUT.npz [--stop-time S]  # in-process loop, every scenario
+  python benchmarks/check_bitwise.py compare-arrays A.npz B.npz
 
-``run`` runs paper-circle, paper-trifolium and lab-circle with ASMC and DOSM (run.py's
+``inprocess`` runs every scenario of cosim/scenarios/ with every controller in the loop of
+cosim/engine/inprocess.py (5 s each by default) and saves every output array: run it with
+``WMR_MODELS=pure`` and with the compiled models (fmu_src/compile.py), then
+``compare-arrays``.  ``run`` runs paper-circle, paper-trifolium and lab-circle with ASMC and DOSM (run.py's
 defaults otherwise) in this checkout.  ``compare`` compares two such folders: each
 metrics.json value but wall time with ``==`` (None with None), and each recording's
 signals sample by sample (NaN equal to NaN).  Run ``run`` in the checkout before a
@@ -83,6 +88,42 @@ def compare(ref: Path, out: Path) -> int:
     return 1 if bad else 0
 
 
+def inprocess(out: Path, stop_time: float = 5.0) -> int:
+    """Every scenario with every controller in-process; one .npz of all output arrays."""
+    import numpy as np
+    import cosim
+    from controller import registry
+    from cosim import scenarios as scn
+    from cosim.engine.inprocess import run_closed_loop
+    arrays = {}
+    for name in scn.available():
+        sc = scn.load(name)
+        for c in registry.names():
+            res = run_closed_loop(c, None, min(stop_time, sc.stop_time), sc.step or 1e-3, plant=sc.plant,
+                                  ctrl=sc.controller_params(c), controller_period=sc.controller_period,
+                                  reference=sc.reference_path())
+            arrays.update({f"{name}/{c}/{k}": v for k, v in res.items()})
+    np.savez(out, **arrays)
+    print(f"{len(arrays)} arrays, models: {cosim.MODELS}")
+    return 0
+
+
+def compare_arrays(a: Path, b: Path) -> int:
+    """Every array of two ``inprocess`` files equal with == (and the same names)."""
+    import numpy as np
+    with np.load(a) as x, np.load(b) as y:
+        bad = sorted(set(x.files) ^ set(y.files))
+        n = 0
+        for k in sorted(set(x.files) & set(y.files)):
+            n += x[k].size
+            if not (x[k].shape == y[k].shape and bool(np.all(x[k] == y[k]))):
+                bad.append(k)
+    for k in bad:
+        print(f"differs: {k}")
+    print(f"{len(x.files)} arrays, {n} values compared: {'all equal' if not bad else f'{len(bad)} differ'}")
+    return 1 if bad else 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -93,7 +134,17 @@ def main(argv=None) -> int:
     c = sub.add_parser("compare")
     c.add_argument("ref", type=Path)
     c.add_argument("out", type=Path)
+    i = sub.add_parser("inprocess")
+    i.add_argument("out", type=Path)
+    i.add_argument("--stop-time", type=float, default=5.0)
+    ca = sub.add_parser("compare-arrays")
+    ca.add_argument("a", type=Path)
+    ca.add_argument("b", type=Path)
     a = ap.parse_args(argv)
+    if a.cmd == "inprocess":
+        return inprocess(a.out, a.stop_time)
+    if a.cmd == "compare-arrays":
+        return compare_arrays(a.a, a.b)
     return run(a.out.resolve(), a.stop_time, a.fmu_dir) if a.cmd == "run" else compare(a.ref, a.out)
 
 

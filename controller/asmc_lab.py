@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from controller.asmc import ESTIMATOR_KALMAN_D1, SWITCH_IMPLICIT, AsmcParams
+from plant.params import interpreted
 
 # The lab robot's motors (plant.tau_limit of cosim/scenarios/lab-*.toml): a placeholder
 # for the user's own motors' limit at the wheel.
@@ -34,6 +35,7 @@ def relabel(name: str, default, note: str = ""):
     return field(default=default, metadata=meta)
 
 
+@interpreted
 @dataclass(frozen=True)
 class AsmcLabParams(AsmcParams):
     """AsmcParams with the lab set as defaults; the fields (FMU variables) are AsmcParams', in

@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass
 from typing import Tuple
 
-from controller.common import ControllerParams, Measurement, saturate, tracking_error
+from controller.common import ControllerParams, Measurement, float_pair, saturate, tracking_error
 from controller.kanayama import ANTI_WINDUP_CHOICES, AW_BACK_CALCULATION, AW_OFF
 from controller.reference import Sample, offset_point
 from plant.params import interpreted, param
@@ -110,8 +110,8 @@ class Ctpid:
         return {"integral": list(self.integral), "tau": list(self.tau), "diag": dict(self.diag)}
 
     def set_state(self, st) -> None:
-        self.integral = tuple(float(v) for v in st["integral"])
-        self.tau = tuple(float(v) for v in st["tau"])
+        self.integral = float_pair(st["integral"])
+        self.tau = float_pair(st["tau"])
         self.diag = {k: float(v) for k, v in st["diag"].items()}
 
     def body_velocity(self, m: Measurement) -> Tuple[float, float]:

@@ -28,10 +28,13 @@ from typing import Optional, Sequence
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_OUT = ROOT / "build" / "compiled"
 
-# The code that runs every step, with what it calls; the rest of plant/ and controller/
-# (parameter declarations, registry, paths, the other laws) stays interpreted.
+# The code that runs every step, with what it calls.  Every module with a class derived from a
+# compiled one is compiled too: mypyc takes the subclasses it compiled for the only ones (a law
+# module added to controller/ goes here).  plant/params.py, the registry and the paths stay
+# interpreted.
 COMPILED = ("plant.robot", "plant.sensors", "plant.wmr", "controller.common", "controller.reference",
-            "controller.estimator", "controller.asmc", "controller.kanayama", "controller.dosm")
+            "controller.estimator", "controller.asmc", "controller.asmc_lab", "controller.kanayama",
+            "controller.dosm", "controller.ctpid")
 
 _SETUP = """
 import sys

@@ -1,0 +1,127 @@
+"""The compiled models (fmu_src/compile.py, mypyc) against their source: the same floats, bit for
+bit, on every scenario and controller; and the loader (fmu_src/native.py) refusing what does
+not match.  The compile needs mypyc and a C compiler (about a minute): skipped without them."""
+from __future__ import annotations
+
+import importlib.machinery
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmu_src import native
+from fmu_src.compile import COMPILED, mypyc_version
+
+ROOT = Path(__file__).resolve().parent.parent
+SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]
+
+
+def _can_compile() -> str:
+    if mypyc_version() is None:
+        return "mypyc is not installed (pip install mypy)"
+    if shutil.which(os.environ.get("CC", "cc")) is None and shutil.which("gcc") is None:
+        return "no C compiler"
+    return ""
+
+
+def _manifest(folder: Path, src: Path, digest: str, suffix: str = SUFFIX) -> None:
+    """A manifest of one module, plant.fake, whose source is src/plant/fake.py."""
+    (folder / "plant").mkdir(parents=True, exist_ok=True)
+    (folder / "shared_mypyc.so").write_bytes(b"")
+    (folder / "plant" / f"fake{suffix}").write_bytes(b"")
+    folder.joinpath(native.MANIFEST).write_text(json.dumps({
+        "compiler": "mypyc test", "suffix": suffix, "package": "", "shared": "wmr_test_shared_mypyc",
+        "shared_file": "shared_mypyc.so",
+        "modules": {"plant.fake": {"file": f"plant/fake{suffix}", "sha256": digest}}}))
+
+
+@pytest.fixture
+def fake_tree(tmp_path):
+    src = tmp_path / "src"
+    (src / "plant").mkdir(parents=True)
+    (src / "plant" / "fake.py").write_text("X = 1\n")
+    return src, tmp_path / "compiled"
+
+
+def test_a_stale_compiled_module_is_ignored_with_a_note(fake_tree):
+    src, folder = fake_tree
+    _manifest(folder, src, "0" * 64)
+    used, note = native.enable(folder, src)
+    assert not used
+    assert "stale" in note and "fake.py" in note and note == native.status()
+
+
+def test_compiled_modules_of_another_python_are_ignored(fake_tree):
+    src, folder = fake_tree
+    _manifest(folder, src, native.source_digest(src / "plant" / "fake.py"), suffix=".cpython-39-x86_64-linux-gnu.so")
+    used, note = native.enable(folder, src)
+    assert not used and "cpython-39" in note
+
+
+def test_a_module_that_does_not_load_leaves_the_source(fake_tree):
+    src, folder = fake_tree
+    _manifest(folder, src, native.source_digest(src / "plant" / "fake.py"))   # empty .so files
+    before = list(sys.meta_path)
+    used, note = native.enable(folder, src)
+    assert not used and "did not load" in note
+    assert sys.meta_path == before and "wmr_test_shared_mypyc" not in sys.modules
+
+
+def test_no_folder_no_manifest(tmp_path):
+    used, note = native.enable(tmp_path / "none", tmp_path)
+    assert not used and "no compiled models" in note
+
+
+def test_the_host_says_which_models_it_runs():
+    env = dict(os.environ, WMR_MODELS="pure")
+    out = subprocess.run([sys.executable, "cosim/run.py", "--verbose", "--list"], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "models: pure Python source (WMR_MODELS=pure)" in out.stderr
+
+
+@pytest.fixture(scope="module")
+def compiled_dir(tmp_path_factory):
+    why = _can_compile()
+    if why:
+        pytest.skip(why)
+    out = tmp_path_factory.mktemp("compiled")
+    proc = subprocess.run([sys.executable, "fmu_src/compile.py", "--out", str(out)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out
+
+
+def _inprocess(out: Path, env: dict) -> str:
+    proc = subprocess.run([sys.executable, "benchmarks/check_bitwise.py", "inprocess", str(out),
+                           "--stop-time", "4"], cwd=ROOT, env={**os.environ, **env},
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc.stdout
+
+
+@pytest.mark.slow
+def test_compiled_models_give_the_same_floats_on_every_scenario(compiled_dir, tmp_path):
+    """Every scenario (paper, lab, the others) with every controller, 4 s in-process (past the
+    slip onset at 2 s): every output array of the compiled models == the source's."""
+    manifest = json.loads((compiled_dir / native.MANIFEST).read_text())
+    assert sorted(manifest["modules"]) == sorted(COMPILED)
+    assert "-ffp-contract=off" in manifest["cflags"]
+    got = _inprocess(tmp_path / "compiled.npz", {"WMR_COMPILED": str(compiled_dir), "WMR_MODELS": ""})
+    assert f"compiled models (mypyc" in got, got
+    want = _inprocess(tmp_path / "pure.npz", {"WMR_MODELS": "pure"})
+    assert "pure Python source" in want
+    with np.load(tmp_path / "compiled.npz") as a, np.load(tmp_path / "pure.npz") as b:
+        assert sorted(a.files) == sorted(b.files)
+        scen = {k.split("/")[0] for k in a.files}
+        assert {"paper-circle", "paper-trifolium", "lab-circle", "lab-route"} <= scen
+        assert {k.split("/")[1] for k in a.files} >= {"asmc", "dosm"}
+        differ = [k for k in a.files if not (a[k].shape == b[k].shape and np.all(a[k] == b[k]))]
+        assert not differ, differ[:10]
+        # the comparison sees the run: the torques move, past the slip onset
+        assert np.ptp(a["paper-circle/asmc/tau_R"]) > 1.0 and a["paper-circle/asmc/time"][-1] == 4.0
