@@ -27,6 +27,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                          "ReferenceGenerator and the route packed into it), for libcosim and other SSP tools "
                          "(repeatable; a built-in name or a .toml file)")
     ap.add_argument("--controller", default="asmc", help="the controller of --ssp-scenario's SSP (default asmc)")
+    ap.add_argument("--compiled", action="store_true",
+                    help="compile the models with mypyc: for this host (build/compiled) and inside the FMUs "
+                         "(fmu_src/compile.py; needs pip install mypy and a C compiler)")
     args = ap.parse_args(argv)
     from cosim import scenarios as scn
     try:
@@ -34,7 +37,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except scn.ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    for fmi, built in fmu_build.build_all(args.out).items():
+    if args.compiled:
+        from fmu_src import compile as fmu_compile
+        try:
+            print(f"compiled models: {fmu_compile.compile_tree(fmu_compile.ROOT, fmu_compile.DEFAULT_OUT)}")
+            built_all = fmu_build.build_all(args.out, compiled=True)
+        except fmu_compile.CompileError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    else:
+        built_all = fmu_build.build_all(args.out)
+    for fmi, built in built_all.items():
         for name, path in built.items():
             print(f"{name} (FMI {fmi}.0): {path}")
     if not args.fmus_only:

@@ -45,6 +45,9 @@ class Fmi2Glue:
         # instance name or a value would make the logger read arguments that do not exist
         self.log(text.replace("%", "%%"), Fmi2Status.error)
 
+    def _log_info(self, text: str) -> None:
+        self.log(text.replace("%", "%%"), Fmi2Status.ok)
+
     def get_real(self, vrs):
         return self._get_reals(vrs)
 

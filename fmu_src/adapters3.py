@@ -68,6 +68,9 @@ class Fmi3Glue:
     def _log_error(self, text: str) -> None:
         self.log(text, Fmi3Status.error)   # the FMI 3.0 logger takes text, not a format
 
+    def _log_info(self, text: str) -> None:
+        self.log(text, Fmi3Status.ok)
+
     # --- the start time -----------------------------------------------------------
     def do_step(self, current_time, step_size):
         if not self._start_known and self._phase == RUNNING:

@@ -13,6 +13,13 @@ sources (``_wmr_<hash>``, ``_wmr3_<hash>``), with the imports rewritten to it.  
 wrappers find code through Python's module cache, so two FMUs built from different
 sources, or a host that imported ``plant`` from a source tree, can never run each
 other's code: equal module names mean byte-identical code.
+
+``--compiled`` (opt-in) also compiles the bundled copy of the models with mypyc, under its
+bundled name (fmu_src/compile.py), and puts the compiled modules for this platform and
+Python into ``resources/<package>/_compiled/`` of each FMU; the bundled package's
+``__init__`` loads them when they match (fmu_src/native.py) and logs, through the FMI logger
+at instantiate, which models run.  Where they cannot load (another Python, another platform)
+the FMU runs its source.  The package name of a compiled build differs from the pure one's.
 """
 from __future__ import annotations
 
@@ -82,7 +89,7 @@ def source_files(fmi: int = 2):
     files = []
     for pkg in BUNDLED:
         files += sorted((ROOT / pkg).rglob("*.py"))   # sub-packages too (controller/paths/)
-    files += [ROOT / "fmu_src" / n for n in ("__init__.py", "core.py", f"{FLAVOURS[fmi].glue}.py")]
+    files += [ROOT / "fmu_src" / n for n in ("__init__.py", "core.py", "native.py", f"{FLAVOURS[fmi].glue}.py")]
     return files
 
 
@@ -99,10 +106,15 @@ def wrapper(fmi: int):
                               f"(pip install {name}, or pip install -e '.[test]')") from None
 
 
-def source_hash(fmi: int = 2) -> str:
-    """Hash of the bundled sources, the shim and this build script (10 hex digits)."""
+def source_hash(fmi: int = 2, compiled: bool = False) -> str:
+    """Hash of the bundled sources, the shim and this build script (10 hex digits); a
+    compiled build (and the compiler script) hashes differently."""
     fl = FLAVOURS[fmi]
     h = hashlib.sha256(f"{fl.wrapper} {wrapper(fmi).__version__}".encode())
+    if compiled:
+        from fmu_src.compile import mypyc_version
+        h.update(f"compiled mypyc {mypyc_version()}".encode())
+        h.update((ROOT / "fmu_src" / "compile.py").read_bytes())
     # the shim records the building Python: another interpreter makes other FMUs
     h.update(repr(sorted(python_facts().items())).encode())
     shim = [ROOT / "fmu_src" / fl.shim, ROOT / "fmu_src" / "python_loader.h"]
@@ -112,11 +124,23 @@ def source_hash(fmi: int = 2) -> str:
     return h.hexdigest()[:10]
 
 
-def _stage(dest: Path, pkg: str, fmi: int) -> Path:
+COMPILED_DIR = "_compiled"
+_COMPILED_INIT = '''"""Model code bundled into the FMU by fmu_src/build.py, with its compiled modules."""
+from pathlib import Path as _Path
+
+from {pkg}.fmu_src import native as _native
+
+# the compiled models when they load here, else the source; the FMU logs which at instantiate
+MODELS = _native.enable(_Path(__file__).parent / "{dir}", _Path(__file__).parent, __name__)[1]
+'''
+
+
+def _stage(dest: Path, pkg: str, fmi: int, compiled: bool = False) -> Path:
     """Copy the bundled sources into dest/pkg with imports rewritten to pkg."""
     root = dest / pkg
     (root / "fmu_src").mkdir(parents=True)
-    (root / "__init__.py").write_text('"""Model code bundled into the FMU by fmu_src/build.py."""\n')
+    (root / "__init__.py").write_text(_COMPILED_INIT.format(pkg=pkg, dir=COMPILED_DIR) if compiled else
+                                      '"""Model code bundled into the FMU by fmu_src/build.py."""\n')
     for f in source_files(fmi):
         rel = f.relative_to(ROOT)
         text = f.read_text()
@@ -220,6 +244,14 @@ def _install_shim(fmu: Path, model_id: str, shim: Path, platform: str) -> None:
     tmp.replace(fmu)
 
 
+def _add_compiled(fmu: Path, pkg: str, compiled: Path) -> None:
+    """Add the compiled modules (fmu_src/compile.py output for pkg) under resources/pkg/_compiled/."""
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as z:
+        for f in sorted(compiled.rglob("*")):
+            if f.is_file():
+                z.write(f, f"resources/{pkg}/{COMPILED_DIR}/{f.relative_to(compiled).as_posix()}")
+
+
 def _add_bytecode(fmu: Path) -> None:
     """Add this Python's bytecode of every module in the FMU's resources, as checked-hash .pyc.
 
@@ -264,9 +296,10 @@ def _entry_script(name: str, pkg: str, digest: str, fl: Flavour, python_needed: 
             f"        super().__init__(**kwargs)\n")
 
 
-def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2) -> dict:
+def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2, compiled: bool = False) -> dict:
     """Build the FMUs of an FMI version into out_dir; return {model identifier: path}.
 
+    ``compiled``: with the bundled models compiled by mypyc (CompileError without it).
     FMI 3.0 without pythonfmu3 installed: Fmi3Unavailable, saying how to install it."""
     fl = FLAVOURS[fmi]
     wrapper(fmi)
@@ -279,17 +312,22 @@ def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2) -> dict:
 
     out_dir = Path(out_dir) if out_dir is not None else default_out(fmi)
     out_dir.mkdir(parents=True, exist_ok=True)
-    digest = source_hash(fmi)
+    digest = source_hash(fmi, compiled)
     pkg = f"{fl.prefix}{digest}"
     built = {}
     shim_dir = Path(tempfile.mkdtemp(prefix="wmr_shim_"))
+    native_dir = None
+    if compiled:
+        from fmu_src.compile import compile_tree
+        native_dir = shim_dir / "compiled"
+        compile_tree(_stage(shim_dir / "stage", pkg, fmi, compiled=True).parent, native_dir, package=pkg)
     shim = compile_status_shim(shim_dir, fmi=fmi)
     py = python_facts()
     python_needed = {k: py[k] for k in ("version", "full_version", "soname")}
     for name in names or model_ids():
         with tempfile.TemporaryDirectory(prefix=f"build_{name}_") as tmp:
             tmp = Path(tmp)
-            pkg_dir = _stage(tmp, pkg, fmi)
+            pkg_dir = _stage(tmp, pkg, fmi, compiled)
             script = tmp / f"{name.lower()}_{digest}.py"
             script.write_text(_entry_script(name, pkg, digest, fl, python_needed))
             dest = out_dir / f"{name}.fmu" if fmi == 2 else out_dir  # pythonfmu3 takes the folder
@@ -298,6 +336,8 @@ def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2) -> dict:
             built[name] = Path(path)
             if shim is not None:
                 _install_shim(built[name], name, shim, fl.platform)
+            if native_dir is not None:
+                _add_compiled(built[name], pkg, native_dir)
             _add_bytecode(built[name])
         for mod in [m for m in sys.modules if m == pkg or m.startswith(pkg + ".") or m.endswith(digest)]:
             del sys.modules[mod]
@@ -309,9 +349,15 @@ def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2) -> dict:
 def fmus_up_to_date(out_dir: Optional[Path] = None, fmi: int = 2) -> bool:
     out_dir = Path(out_dir) if out_dir is not None else default_out(fmi)
     hf = out_dir / HASH_FILE
-    if not hf.exists() or hf.read_text().strip() != source_hash(fmi):
+    # FMUs of a --compiled build of the same sources are up to date too
+    if not hf.exists() or hf.read_text().strip() not in (source_hash(fmi), _compiled_hash(fmi)):
         return False
     return all((out_dir / f"{n}.fmu").is_file() for n in model_ids())
+
+
+def _compiled_hash(fmi: int) -> Optional[str]:
+    from fmu_src.compile import mypyc_version
+    return source_hash(fmi, compiled=True) if mypyc_version() else None
 
 
 def ensure_fmus(out_dir: Optional[Path] = None, quiet: bool = False, fmi: int = 2) -> dict:
@@ -329,13 +375,13 @@ def ensure_fmus(out_dir: Optional[Path] = None, quiet: bool = False, fmi: int = 
 
 
 def build_all(out: Path = DEFAULT_OUT, out3: Optional[Path] = None, versions=FMI_VERSIONS, names=None,
-              report=print) -> dict:
+              report=print, compiled: bool = False) -> dict:
     """Build every FMI version asked for: {fmi: {model identifier: path}}.  FMI 3.0 is
     skipped with a message when pythonfmu3 is missing, unless it was the only one asked."""
     done = {}
     for fmi in versions:
         try:
-            done[fmi] = build(out if fmi == 2 else (out3 or default_out(3, out)), names, fmi)
+            done[fmi] = build(out if fmi == 2 else (out3 or default_out(3, out)), names, fmi, compiled)
         except Fmi3Unavailable as exc:
             if tuple(versions) == (3,):
                 raise
@@ -351,11 +397,14 @@ def main(argv=None) -> int:
     ap.add_argument("--fmi", type=int, choices=FMI_VERSIONS, action="append",
                     help="build only this FMI version (default: both; 3.0 only if pythonfmu3 is installed)")
     ap.add_argument("--only", choices=sorted(model_ids()), action="append", help="build only this FMU")
+    ap.add_argument("--compiled", action="store_true",
+                    help="also bundle the models compiled by mypyc for this Python (fmu_src/compile.py)")
     args = ap.parse_args(argv)
+    from fmu_src.compile import CompileError
     try:
         done = build_all(args.out, args.out3, tuple(args.fmi or FMI_VERSIONS), args.only,
-                         report=lambda m: print(m, file=sys.stderr))
-    except Fmi3Unavailable as exc:
+                         report=lambda m: print(m, file=sys.stderr), compiled=args.compiled)
+    except (Fmi3Unavailable, CompileError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     for fmi, built in done.items():

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import operator
+import sys
 from typing import Dict, List, Sequence, Tuple
 from xml.etree.ElementTree import Element, SubElement
 
@@ -90,6 +91,10 @@ class AdapterCore:
         self._plans: Dict[tuple, object] = {}
         self._last_plan = {False: (None, None), True: (None, None)}   # (vrs, plan) of the last call
         self._declare_extra()
+        # the bundled package's __init__ of a --compiled build says whether its compiled models loaded
+        models = getattr(sys.modules.get(__name__.partition(".")[0]), "MODELS", None)
+        if models:
+            self._log_info(f"models: {models}")
         for name, default, meta in self.PARAMS.describe():
             self._add_param(name, default, meta)
         for name, default, doc in self.STRING_PARAMS:
@@ -114,6 +119,10 @@ class AdapterCore:
 
     def _log_error(self, text: str) -> None:
         """Log text with status error through the wrapper (FMI glue)."""
+        raise NotImplementedError
+
+    def _log_info(self, text: str) -> None:
+        """Log text with status ok through the wrapper (FMI glue)."""
         raise NotImplementedError
 
     def _add_param(self, name: str, default, meta: dict) -> None:
