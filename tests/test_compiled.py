@@ -125,3 +125,66 @@ def test_compiled_models_give_the_same_floats_on_every_scenario(compiled_dir, tm
         assert not differ, differ[:10]
         # the comparison sees the run: the torques move, past the slip onset
         assert np.ptp(a["paper-circle/asmc/tau_R"]) > 1.0 and a["paper-circle/asmc/time"][-1] == 4.0
+
+
+_FMU_LOG = """
+import hashlib, json, sys
+import fmpy
+msgs = []
+res = fmpy.simulate_fmu(sys.argv[1], stop_time=0.005, output_interval=1e-3, debug_logging=True,
+                        logger=lambda c, i, s, cat, m: msgs.append(m.decode()))
+print(json.dumps({"log": [m for m in msgs if m.startswith("models: ")],
+                  "outputs": hashlib.sha256(res.tobytes()).hexdigest(), "n": len(res)}))
+"""
+
+
+def _fmu_log(path: Path) -> dict:
+    """The 'models: ' log lines and a hash of the outputs of a short fmpy run of an FMI 2.0 FMU,
+    in a fresh process (a bundled package already imported would be reused)."""
+    proc = subprocess.run([sys.executable, "-c", _FMU_LOG, str(path)], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_compiled_fmus_give_the_floats_of_the_pure_ones_and_fall_back(fmu_dir, tmp_path):
+    """FMUs built --compiled: valid, the same floats as the session's pure FMUs through the master,
+    the compiled models logged at instantiate; with compiled modules for another Python they
+    log the fallback and run the source, with the same floats."""
+    import zipfile
+
+    from fmpy.validation import validate_fmu
+
+    from cosim.engine.runner import run_one
+    from cosim.scenarios import load
+    why = _can_compile()
+    if why:
+        pytest.skip(why)
+    out = tmp_path / "fmus"
+    proc = subprocess.run([sys.executable, "-m", "fmu_src.build", "--compiled", "--fmi", "2", "--out", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=1200)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    for name in ("WmrPlant", "AsmcController", "DosmController"):
+        assert validate_fmu(str(out / f"{name}.fmu")) == [], name
+    for c in ("asmc", "dosm"):
+        got = run_one(load("paper-circle"), c, step=1e-3, stop_time=3.0, fmu_dir=out, out_dir=None, keep_arrays=True)
+        want = run_one(load("paper-circle"), c, step=1e-3, stop_time=3.0, fmu_dir=fmu_dir, out_dir=None,
+                       keep_arrays=True)
+        assert got.status == want.status == "ok", (got.error, want.error)
+        assert sorted(got.arrays) == sorted(want.arrays)
+        differ = [k for k in got.arrays if not np.array_equal(got.arrays[k], want.arrays[k])]
+        assert not differ, (c, differ)
+    run = _fmu_log(out / "WmrPlant.fmu")
+    assert len(run["log"]) == 1 and run["log"][0].startswith("models: compiled models (mypyc"), run
+    # the same FMU with its compiled modules declared for another Python
+    other = tmp_path / "WmrPlant.fmu"
+    with zipfile.ZipFile(out / "WmrPlant.fmu") as zin, zipfile.ZipFile(other, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename.endswith("_compiled/compiled.json"):
+                data = data.replace(SUFFIX.encode(), b".cpython-39-x86_64-linux-gnu.so")
+            zout.writestr(item, data)
+    run2 = _fmu_log(other)
+    assert len(run2["log"]) == 1 and "pure Python source: the compiled models are for .cpython-39" in run2["log"][0]
+    assert run2["n"] == run["n"] == 6 and run2["outputs"] == run["outputs"]
