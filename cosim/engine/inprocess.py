@@ -8,6 +8,8 @@ controller samples only when k % m == 0 and tau holds for m plant steps.
 """
 from __future__ import annotations
 
+from itertools import chain
+from operator import itemgetter
 from typing import Dict, Optional
 
 import numpy as np
@@ -18,6 +20,12 @@ from controller.reference import BUILTIN
 from plant.wmr import OUTPUT_NAMES, Plant, PlantParams
 
 _MEAS_IDX = tuple(OUTPUT_NAMES.index(n) for n in MEAS_NAMES)
+_measured = itemgetter(*_MEAS_IDX)    # the controller's inputs of the plant outputs, one C call
+
+
+def _array(rows, width: int) -> np.ndarray:
+    """(len(rows), width) float array of equal-length tuples (fromiter: 10x np.array's speed here)."""
+    return np.fromiter(chain.from_iterable(rows), dtype=float, count=len(rows) * width).reshape(len(rows), width)
 
 
 def make_controller(kind: str, overrides: Optional[Dict] = None):
@@ -49,24 +57,27 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
     n = int(round((stop_time - t0) / step))
     every = 1 if controller_period is None else int(round(controller_period / step))
     diag_names = tuple(law.diag)
-    rows = np.empty((n + 1, len(OUTPUT_NAMES)))
-    taus = np.empty((n + 1, 2))
-    diags = np.empty((n + 1, len(diag_names)))
+    diag_of = itemgetter(*diag_names) if len(diag_names) > 1 else (lambda dg: tuple(dg[k] for k in diag_names))
+    # rows as tuples, made arrays once at the end: the same floats, without a numpy
+    # conversion per row (a third of the step once the models are compiled)
+    rows, taus, diags = [], [], []
+    plant_step = pl.step
     for k in range(n + 1):
         t = t0 + k * step
         y = pl.outputs()
         if k < n and k % every == 0:
             # no sample at the final point: the torque of the last period is shown, as the master does
-            m = Measurement(*[y[i] for i in _MEAS_IDX])
-            tau = law.step(t, every * step, m, ref_fn(t))
-        rows[k] = y
-        taus[k] = tau
-        dg = law.diag
-        diags[k] = [dg[nm] for nm in diag_names]
+            tau = law.step(t, every * step, Measurement(*_measured(y)), ref_fn(t))
+        rows.append(y)
+        taus.append(tau)
+        diags.append(diag_of(law.diag))
         if k < n:
-            pl.step(t, step, tau[0], tau[1])
+            plant_step(t, step, tau[0], tau[1])
+    rows_np = _array(rows, len(OUTPUT_NAMES))
+    taus_np = _array(taus, 2)
+    diags_np = _array(diags, len(diag_names))
     out = {"time": t0 + step * np.arange(n + 1)}
-    out.update({nm: rows[:, i] for i, nm in enumerate(OUTPUT_NAMES)})
-    out["tau_R"], out["tau_L"] = taus[:, 0], taus[:, 1]
-    out.update({nm: diags[:, i] for i, nm in enumerate(diag_names)})
+    out.update({nm: rows_np[:, i] for i, nm in enumerate(OUTPUT_NAMES)})
+    out["tau_R"], out["tau_L"] = taus_np[:, 0], taus_np[:, 1]
+    out.update({nm: diags_np[:, i] for i, nm in enumerate(diag_names)})
     return out
