@@ -32,7 +32,6 @@ from cosim.engine.master import Master  # noqa: E402
 from cosim.engine.system import closed_loop  # noqa: E402
 from fmu_src import build as fmu_build  # noqa: E402
 from fmu_src import compile as fmu_compile  # noqa: E402
-from fmu_src import native  # noqa: E402
 
 PURE_FMUS = fmu_build.DEFAULT_OUT
 COMPILED_FMUS = ROOT / "build" / "fmus-compiled"
@@ -96,6 +95,35 @@ def floors(n: int = 20000) -> None:
         m.run(m.time + n_steps * h)
         step_us = (time.perf_counter() - c) / n_steps * 1e6
         print(f"  one master step (compiled FMUs): {step_us:.2f} us; of which the get/set calls {total_calls:.2f} us")
+        _python_side(m, n)
+    import ctypes
+    libc = ctypes.CDLL(None)
+    buf = ctypes.create_string_buffer(8)
+    print(f"  a bare ctypes call (libc memset, 3 arguments): {_per_call(lambda: libc.memset(buf, 0, 0), n):.2f} us")
+
+
+def _python_side(m: Master, n: int) -> None:
+    """The FMUs' Python side alone: each adapter called directly, as pythonfmu's wrapper calls it."""
+    for u in m._order:
+        pkg = next(k for k in sys.modules if k.startswith("_wmr_") and k.endswith(".fmu_src.adapters")
+                   and str(getattr(sys.modules[k.split(".")[0]], "MODELS", "")).startswith("compiled models"))
+        model_id = u.md.coSimulation.modelIdentifier
+        slave = sys.modules[pkg].ADAPTERS[model_id](instance_name="bench", resources=None)
+        slave.setup_experiment(0.0)
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
+        out_vrs, in_vrs = list(u.out_vr), list(u.in_vr)
+        vals = [0.0] * len(in_vrs)
+        get = _per_call(lambda: slave.get_real(out_vrs), n)
+        set_ = _per_call(lambda: slave.set_real(in_vrs, vals), n) if in_vrs else 0.0
+        t = [0.0]
+
+        def step():
+            slave.do_step(t[0], 1e-3)
+            t[0] += 1e-3
+        st = _per_call(step, n)
+        print(f"  {u.name:<12} its adapter alone (Python): get_real {get:5.2f} us  set_real {set_:5.2f} us  "
+              f"do_step {st:5.2f} us (model and glue)")
 
 
 def _null_do_step(u, t: float, h: float, n: int) -> float:
@@ -115,7 +143,7 @@ def _null_do_step(u, t: float, h: float, n: int) -> float:
 
 def _ensure_builds() -> None:
     fmu_build.ensure_fmus(PURE_FMUS, quiet=True)
-    if not native._check(fmu_compile.DEFAULT_OUT, ROOT, "")[0]:
+    if not MODELS.startswith("compiled models"):   # none, stale or not loadable: compile afresh
         print("compiling the host's models (python fmu_src/compile.py) ...", file=sys.stderr)
         fmu_compile.compile_tree(ROOT, fmu_compile.DEFAULT_OUT)
     hf = COMPILED_FMUS / fmu_build.HASH_FILE
