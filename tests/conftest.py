@@ -14,6 +14,7 @@ wait for it and reuse it.
 from __future__ import annotations
 
 import fcntl
+import os
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -21,6 +22,10 @@ from pathlib import Path
 from typing import Dict
 
 import pytest
+
+# the suite tests the models' source even where build/compiled/ exists (fmu_src/compile.py):
+# tests/test_compiled.py compares the compiled models with it, in child processes
+os.environ.setdefault("WMR_MODELS", "pure")
 
 ROOT = Path(__file__).resolve().parent.parent
 
