@@ -5,7 +5,7 @@ unchanged: their type annotations make mypyc keep the floats as C doubles.  The 
 (cosim/__init__.py) then loads them in place of the source while they match it
 (fmu_src/native.py checks each source's hash); ``WMR_MODELS=pure`` keeps the source.
 ``python fmu_src/build.py --compiled`` compiles the copy bundled into each FMU under its own
-package name.  Needs mypyc (``pip install mypy``) and a C compiler; without them nothing
+package name.  Needs mypyc (``pip install -e ".[compile]"``: mypy) and a C compiler; without them nothing
 changes and the models run from source.
 
 Floats: the generated C is built with ``-ffp-contract=off`` (no fused multiply-add, whatever
@@ -65,7 +65,8 @@ def compile_tree(tree: Path, out: Path, package: str = "", modules: Sequence[str
     with the manifest fmu_src/native.py reads.  CompileError when it cannot."""
     version = mypyc_version()
     if version is None:
-        raise CompileError("mypyc is not installed (pip install mypy): the models stay pure Python")
+        raise CompileError("mypyc is not installed (pip install -e \".[compile]\", or pip install mypy): "
+                           "the models stay pure Python")
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None and shutil.which("gcc") is None:
         raise CompileError("no C compiler (cc): the models stay pure Python")

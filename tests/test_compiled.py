@@ -77,6 +77,19 @@ def test_no_folder_no_manifest(tmp_path):
     assert not used and "no compiled models" in note
 
 
+def test_without_mypyc_or_a_compiler_the_compile_stops_with_a_message(monkeypatch, tmp_path):
+    from fmu_src import compile as fc
+    monkeypatch.setattr(fc, "mypyc_version", lambda: None)
+    with pytest.raises(fc.CompileError, match="mypyc is not installed .* the models stay pure Python"):
+        fc.compile_tree(ROOT, tmp_path / "c")
+    monkeypatch.setattr(fc, "mypyc_version", lambda: "2.4.1")
+    monkeypatch.setattr(fc.shutil, "which", lambda name: None)
+    with pytest.raises(fc.CompileError, match="no C compiler"):
+        fc.compile_tree(ROOT, tmp_path / "c")
+    assert not (tmp_path / "c").exists()
+    assert fc.main(["--out", str(tmp_path / "c")]) == 1
+
+
 def test_the_host_says_which_models_it_runs():
     env = dict(os.environ, WMR_MODELS="pure")
     out = subprocess.run([sys.executable, "cosim/run.py", "--verbose", "--list"], cwd=ROOT, env=env,
