@@ -27,6 +27,10 @@ from typing import Dict
 
 import pytest
 
+# the suite tests the models' source even where build/compiled/ exists (fmu_src/compile.py):
+# tests/test_compiled.py compares the compiled models with it, in child processes
+os.environ.setdefault("WMR_MODELS", "pure")
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
