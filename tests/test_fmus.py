@@ -327,6 +327,12 @@ def test_bundled_sources_import_only_the_standard_library(fmu_files, name):
             tree = ast.parse(zf.read(n).decode("utf-8"), filename=n)
             bad = _imported_roots(tree) - allowed
             assert not bad, f"{n} imports {sorted(bad)}"
+            # fmu_src/native.py imports by name, but only the compiled modules its manifest lists
+            # under the FMU's own package, each checked against its source's hash: a default
+            # build carries none (tests/test_compiled.py builds and loads them)
+            if n == f"resources/{pkg}/fmu_src/native.py":
+                assert not any("/_compiled/" in f for f in files), files
+                continue
             if n.startswith(f"resources/{pkg}/") or n == f"resources/{entry}.py":
                 # and no dynamic imports that the static check could not see
                 for node in ast.walk(tree):
