@@ -18,6 +18,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -25,6 +26,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import fuzz_inputs as fz
+from controller import registry
 from cosim import run as run_py_module
 from cosim import scenarios as scn
 from cosim.engine.checks import UsageError
@@ -43,6 +45,20 @@ CLI = settings(max_examples=8, deadline=None, derandomize=True, database=None,
                suppress_health_check=list(HealthCheck))
 
 
+@pytest.fixture(scope="module")
+def scratch(tmp_path_factory):
+    """The folder the cases write their files in: on tmpfs where there is one. A case writes
+    and deletes a few files and folders, and on this machine's disk (ext4 with discard) an
+    unlink or rmdir costs 2-3 ms: most of the SSP cases' time."""
+    shm = Path("/dev/shm")
+    if shm.is_dir() and os.access(shm, os.W_OK):
+        folder = Path(tempfile.mkdtemp(prefix="wmr-fuzz-", dir=shm))
+        yield folder
+        shutil.rmtree(folder, ignore_errors=True)
+    else:
+        yield tmp_path_factory.mktemp("fuzz")
+
+
 def _fresh(folder: Path, name: str) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     p = folder / name
@@ -57,7 +73,7 @@ def _check_scenario(sc: scn.Scenario) -> None:
         assert t is None or (isinstance(t, float) and 0 < t < float("inf")), sc
     for table, vals in (("plant", sc.plant), ("controller", sc.controller), *sc.per_controller.items()):
         metas = {}
-        for t in (["asmc", "dosm"] if table == "controller" else [table]):
+        for t in (registry.names() if table == "controller" else [table]):
             metas.update(scn.param_meta(t))
         for k, v in vals.items():
             assert check_value(k, v, metas[k]) is None, (table, k, v)
@@ -77,8 +93,8 @@ def _cli_ok(proc: subprocess.CompletedProcess, out: Path) -> None:
 
 @FUZZ
 @given(body=fz.scenario_file)
-def test_fuzzed_scenario_files_load_or_name_the_file(tmp_path_factory, body):
-    path = _fresh(tmp_path_factory.getbasetemp() / "fuzz-scenario", "fuzzed.toml")
+def test_fuzzed_scenario_files_load_or_name_the_file(scratch, body):
+    path = _fresh(scratch / "fuzz-scenario", "fuzzed.toml")
     path.write_bytes(body)
     try:
         sc = scn.load(str(path))
@@ -101,8 +117,8 @@ def test_fuzzed_scenario_names_load_or_are_refused(name):
 
 @FUZZ
 @given(body=fz.study_file, beside=fz.scenario_file)
-def test_fuzzed_study_files_load_or_name_the_file(tmp_path_factory, body, beside):
-    folder = tmp_path_factory.getbasetemp() / "fuzz-study"
+def test_fuzzed_study_files_load_or_name_the_file(scratch, body, beside):
+    folder = scratch / "fuzz-study"
     path = _fresh(folder, "fuzzed.toml")
     path.write_bytes(body)
     _fresh(folder, "beside.toml").write_bytes(beside)      # the scenario a study may name by path
@@ -150,8 +166,8 @@ def test_the_stand_in_ssp_reads(ssp_members, tmp_path):
 
 @FUZZ
 @given(data=st.data())
-def test_fuzzed_ssp_files_read_or_name_the_file(ssp_members, tmp_path_factory, data):
-    base = tmp_path_factory.getbasetemp() / "fuzz-ssp"
+def test_fuzzed_ssp_files_read_or_name_the_file(ssp_members, scratch, data):
+    base = scratch / "fuzz-ssp"
     if base.exists():
         shutil.rmtree(base)
     # deep enough that a member named "../../x" would still land inside base, where it is seen
