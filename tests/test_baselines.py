@@ -266,3 +266,128 @@ def test_fmu_run_equals_the_inprocess_loop(fmu_dir, name, scenario):
     for sig in ("x_true", "y_true", "theta_true", "tau_R", "tau_L", "e_x", "e_y"):
         assert np.max(np.abs(r.arrays[sig] - ip[sig])) <= 1e-9, sig
     assert np.max(np.abs(ip["tau_R"])) > 1.0          # the law acted (N.m)
+
+
+# --- the laws term by term at a general pose (mutation testing, docs/testing.md) ------------
+
+def _general_pose(slip=True):
+    """A robot at (1, 2), heading 0.7, wheels at 6 and 3 rad/s; with ``slip`` its velocity
+    sensors read 0.9 m/s along the heading and 0.3 rad/s, not what the wheels say."""
+    th, wR, wL = 0.7, 6.0, 3.0
+    v_o, w_o = 0.5 * R * (wR + wL), R * (wR - wL) / (2 * B)       # 0.675 m/s, 0.75 rad/s
+    v_s, w_s = (0.9, 0.3) if slip else (v_o, w_o)
+    c, s = math.cos(th), math.sin(th)
+    return meas(1.0, 2.0, th, v_s * c, v_s * s, w_s, wR, wL), (v_s, w_s), (v_o, w_o)
+
+
+@pytest.mark.parametrize("vel_source", [0, 1])
+def test_ctpid_errors_acceleration_and_integral_by_hand_at_a_general_pose(vel_source):
+    """LDA04 on P at a pose where sensors and odometry disagree: e, e_dot at P from the
+    chosen (v, w), a = z_P_ddot + K_d e_dot + K_p e + K_i int e, int e += h e."""
+    from controller.reference import offset_point
+    m, sens, odo = _general_pose()
+    v, w = sens if vel_source == 0 else odo
+    law = Ctpid(CtpidParams(omega_n=4.0, zeta=1.0, omega_i=1.0, vel_source=vel_source))  # K_d 9, K_p 24, K_i 16
+    law.integral = (0.01, -0.02)
+    d, th, h, ref = 0.1, 0.7, 2e-3, circle(3.0)
+    c, s = math.cos(th), math.sin(th)
+    pP = (1.0 + d * c, 2.0 + d * s)
+    vP = (v * c - d * w * s, v * s + d * w * c)       # p_P_dot = A(theta) (v, w), FL97
+    zp, zpd, zpdd = offset_point(ref, d)
+    e = (zp[0] - pP[0], zp[1] - pP[1])
+    ed = (zpd[0] - vP[0], zpd[1] - vP[1])
+    a = (zpdd[0] + 9.0 * ed[0] + 24.0 * e[0] + 16.0 * 0.01, zpdd[1] + 9.0 * ed[1] + 24.0 * e[1] - 16.0 * 0.02)
+    law.step(3.0, h, m, ref)
+    dg = law.diag
+    assert set(dg) == set(ctpid_diag_names())
+    assert (dg["e_P_x"], dg["e_P_y"]) == pytest.approx(e, rel=1e-12)
+    assert (dg["a_x"], dg["a_y"]) == pytest.approx(a, rel=1e-12)
+    assert (dg["int_e_P_x"], dg["int_e_P_y"]) == pytest.approx((0.01 + h * e[0], -0.02 + h * e[1]), rel=1e-12)
+    assert (dg["e_x"], dg["e_y"]) == pytest.approx((ref[0] - 1.0, ref[1] - 2.0), rel=1e-12)
+    # (v_dot, w_dot) = A^-1 (a - A_dot (v, w)) (FL97), phi_ddot = T^-1 (v_dot, w_dot), tau = M phi_ddot + B phi_dot
+    vd = c * a[0] + s * a[1] + d * w * w
+    wd = (-s * a[0] + c * a[1] - v * w) / d
+    ph = ((vd + B * wd) / R, (vd - B * wd) / R)
+    beta = 10.0 * 0.2 * R * R / (2 * B)          # notes item 3, by hand
+    tau = (M11 * ph[0] + M12 * ph[1] + beta * w * 3.0, M12 * ph[0] + M11 * ph[1] - beta * w * 6.0)
+    assert law.tau == pytest.approx(tau, rel=1e-12)
+
+
+def ctpid_diag_names():
+    from controller.ctpid import DIAG_NAMES
+    return DIAG_NAMES
+
+
+@pytest.mark.parametrize("omega_n, zeta, omega_i", [(4.0, 1.0, 1.0), (1.0, 0.5, 1.0)])   # K_i = 16, 1
+def test_ctpid_back_calculation_by_hand_is_what_the_limited_torque_achieves(omega_n, zeta, omega_i):
+    """Limited: int e = (a_lim - a_PD) / K_i + h e, a_lim the acceleration of P that the
+    limited torque gives in the nominal plant's eq (3) (its own code, plant/wmr.py)."""
+    m, _, (v, w) = _general_pose(slip=False)
+    k_i = omega_i * omega_n ** 2
+    law = Ctpid(CtpidParams(omega_n=omega_n, zeta=zeta, omega_i=omega_i, tau_max=0.5))
+    law.integral = (0.3, -0.2)
+    h = 2e-3
+    tau = law.step(3.0, h, m, circle(3.0))
+    assert max(abs(tau[0]), abs(tau[1])) == 0.5
+    pd = (law.diag["a_x"] - k_i * 0.3, law.diag["a_y"] + k_i * 0.2)     # the PD part
+    pp = PlantParams(slip_on=0, dist_on=0)
+    th = 0.7
+    _, (xdd, ydd, wd), _, _, _ = derivatives(3.0, (1.0, 2.0, th, 0.0, 0.0, 6.0, 3.0), *tau, WmrModel(pp), pp)
+    c, s, d = math.cos(th), math.sin(th), 0.1
+    a_lim = (xdd - d * (c * w * w + s * wd), ydd - d * (s * w * w - c * wd))
+    e = (law.diag["e_P_x"], law.diag["e_P_y"])
+    want = ((a_lim[0] - pd[0]) / k_i + h * e[0], (a_lim[1] - pd[1]) / k_i + h * e[1])
+    assert law.integral == pytest.approx(want, rel=1e-9)
+
+
+def test_ctpid_without_integral_action_integrates_plainly_under_the_limit():
+    m, _, _ = _general_pose(slip=False)
+    law = Ctpid(CtpidParams(omega_i=0.0, tau_max=0.5))         # K_i = 0: nothing to back-calculate
+    law.integral = (0.3, -0.2)
+    law.step(3.0, 2e-3, m, circle(3.0))
+    e = (law.diag["e_P_x"], law.diag["e_P_y"])
+    assert law.integral == pytest.approx((0.3 + 2e-3 * e[0], -0.2 + 2e-3 * e[1]), rel=1e-12)
+
+
+def test_pi_anti_windup_at_unit_and_zero_integral_gain():
+    # K_i = 1: back-calculation (4 - 3) / 1 + 0.02; K_i = 0: plain integration 0.5 + 0.02
+    assert pi_anti_windup(0.5, 2.0, 0.01, 13.0, 4.0, 1.0, 3.0, AW_BACK_CALCULATION) == pytest.approx(1.02)
+    assert pi_anti_windup(0.5, 2.0, 0.01, 13.0, 4.0, 0.0, 3.0, AW_BACK_CALCULATION) == pytest.approx(0.52)
+
+
+@pytest.mark.parametrize("name", BASELINES)
+def test_a_fresh_or_reset_law_is_zero_and_its_state_round_trips(name):
+    spec = registry.get(name)
+    names = [sg.name for sg in spec.diagnostics if sg.name not in ("tau_R", "tau_L", "x_Z", "y_Z")]
+    law = registry.make(name)
+    zero = {"integral": [0.0, 0.0], "tau": [0.0, 0.0], "diag": dict.fromkeys(names, 0.0)}
+    assert law.get_state() == zero and all(type(v) is float for v in law.diag.values())
+    m, _, _ = _general_pose()
+    law.step(3.0, 1e-3, m, circle(3.0))
+    assert set(law.diag) == set(names)
+    st = json.loads(json.dumps(law.get_state()))
+    other = registry.make(name)
+    other.set_state(st)
+    assert other.get_state() == st and other.tau == law.tau
+    law.reset()
+    assert law.get_state() == zero and law.tau == (0.0, 0.0)
+
+
+def test_kanayama_command_derivative_with_the_heading_given_by_the_reference():
+    """ref_heading = 1 (11 values): v_r_dot along the given heading (speed_rate); phi_ddot_c is
+    the time derivative of phi_dot_c while robot and reference move (a waypoint path speeding up)."""
+    from controller.paths import ReferenceParams, make_path
+    path = make_path(ReferenceParams(curve=0), waypoints=[[0.0, 0.0], [6.0, 0.0], [6.0, 4.0]])
+    p = KanayamaParams(**GAINS)
+    t0, wR, wL, th0 = 1.5, 5.0, 4.0, 0.3          # the path accelerates along +x at 1.5 s
+    assert 0.0 < path.sample(t0)[2] < 0.5 and path.sample(t0)[4] > 0.05
+    v, w = 0.5 * R * (wR + wL), R * (wR - wL) / (2 * B)
+
+    def phi_c(dt):
+        th = th0 + w * dt
+        x = 0.2 + v / w * (math.sin(th) - math.sin(th0))
+        y = -0.1 - v / w * (math.cos(th) - math.cos(th0))
+        return np.array(wheel_command(p, meas(x, y, th, wR=wR, wL=wL), path.sample_full(t0 + dt)).phi_dot_c)
+    cmd = wheel_command(p, meas(0.2, -0.1, th0, wR=wR, wL=wL), path.sample_full(t0))
+    dt = 1e-5
+    assert (phi_c(dt) - phi_c(-dt)) / (2 * dt) == pytest.approx(cmd.phi_ddot_c, rel=1e-6, abs=1e-6)

@@ -260,3 +260,50 @@ def test_circle_from_the_path_equals_trajectory_1():
                                   reference=make_path(ReferenceParams(curve=1)))
             dev = max(np.max(np.abs(got["x"] - want["x"])), np.max(np.abs(got["y"] - want["y"])))
             assert dev <= 1e-12, (kind, ref_heading, dev)
+
+
+def test_sample_grid_spaces_n_times_evenly_and_samples_there():
+    line = make_path(ReferenceParams(curve=4, line_speed=0.5, x_c=1.0))
+    ts, samples = line.sample_grid(2.0, 4.0, 5)
+    assert ts == pytest.approx([2.0, 2.5, 3.0, 3.5, 4.0], abs=1e-15)
+    # x = 1 + 0.5 t along +x, heading 0
+    assert [s[0] for s in samples] == pytest.approx([2.0, 2.25, 2.5, 2.75, 3.0], abs=1e-15)
+    assert all(len(s) == 11 and s[2] == 0.5 and s[8] == 0.0 for s in samples)
+    assert line.sample_grid(0.0, 1.0, 2)[0] == [0.0, 1.0]
+    with pytest.raises(ValueError, match="n >= 2, got 1"):
+        line.sample_grid(0.0, 1.0, 1)
+
+
+def test_max_abs_finds_the_peak_between_grid_nodes():
+    from controller.paths.poly import _max_abs, bump, smoothstep7
+    assert _max_abs(lambda u: 1.0 - (u - 0.31234567) ** 2, n=10) == pytest.approx(1.0, abs=1e-12)
+    assert _max_abs(lambda u: -3.0 * u) == pytest.approx(3.0, abs=1e-12)           # at the end u = 1
+    assert _max_abs(lambda u: 2.0 * (1.0 - u) ** 2) == pytest.approx(2.0, abs=1e-12)  # at u = 0
+    # b' = 60 u (1-u)(1-2u) peaks at 1 - 2u = 1/sqrt(3), where u (1-u) = 1/6: 10/sqrt(3)
+    assert _max_abs(lambda u: bump(u)[2]) == pytest.approx(10.0 / math.sqrt(3.0), rel=1e-12)
+    # with w = 1 - 2u: sigma'' = 26.25 w (1 - w^2)^2, peak at w^2 = 1/5: 16.8/sqrt(5);
+    # sigma''' = -52.5 (1 - w^2)(1 - 5 w^2), peak |.| 52.5 at w = 0
+    assert _max_abs(lambda u: smoothstep7(u)[2]) == pytest.approx(16.8 / math.sqrt(5.0), rel=1e-12)
+    assert _max_abs(lambda u: smoothstep7(u)[3]) == pytest.approx(52.5, rel=1e-12)
+
+
+def test_inverse4_inverts_the_septics_end_conditions():
+    from controller.paths.poly import _inverse4
+    a = ([1, 1, 1, 1], [4, 5, 6, 7], [12, 20, 30, 42], [24, 60, 120, 210])
+    inv = _inverse4()
+    assert len(inv) == 4 and all(len(row) == 4 for row in inv)
+    for i in range(4):
+        for j in range(4):
+            assert sum(inv[i][k] * a[k][j] for k in range(4)) == pytest.approx(float(i == j), abs=1e-12)
+    # from rest at 0 to 1 at rest at 1 the septic is smoothstep7: c4..c7 = 35, -84, 70, -20
+    assert [row[0] for row in inv] == pytest.approx([35.0, -84.0, 70.0, -20.0], rel=1e-12)
+
+
+def test_builtin_curves_are_named_and_the_line_runs_along_its_heading():
+    from controller.paths import CURVE_NAMES
+    for k in range(1, 6):
+        assert make_path(ReferenceParams(curve=k)).kind == CURVE_NAMES[k]
+    line = make_path(ReferenceParams(curve=4, line_heading=0.6, line_speed=0.4, x_c=1.0, y_c=-1.0))
+    vx, vy = 0.4 * math.cos(0.6), 0.4 * math.sin(0.6)
+    assert line.sample(2.0) == pytest.approx((1.0 + 2 * vx, -1.0 + 2 * vy, vx, vy, 0, 0, 0, 0), rel=1e-14, abs=0)
+    assert line.heading(2.0) == pytest.approx((0.6, 0.0, 0.0), abs=1e-15)

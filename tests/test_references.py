@@ -163,3 +163,14 @@ def test_offset_point_is_continuous_across_the_printed_cusps(tc):
     at = offset_point(trifolium_printed(tc), d)[0]
     # z moves ~|a| dt^2/2 ~ 1e-6 m in 1 ms at the cusp; a continuous z_P moves as little
     assert math.dist(before, at) <= 1e-3
+
+
+@pytest.mark.parametrize("t", [0.4, 1.3, 2.9])
+def test_speed_rate_is_the_derivative_of_the_speed_along_the_given_heading(t):
+    from controller.reference import speed_rate
+    # x = t^2, y = t^3, theta = 0.7 t (a heading that is not the tangent):
+    # v = 2t cos(0.7t) + 3t^2 sin(0.7t), dv/dt by hand
+    c, s = math.cos(0.7 * t), math.sin(0.7 * t)
+    ref = (t * t, t ** 3, 2 * t, 3 * t * t, 2.0, 6 * t, 0.0, 6.0, 0.7 * t, 0.7, 0.0)
+    dv = 2 * c - 1.4 * t * s + 6 * t * s + 2.1 * t * t * c
+    assert speed_rate(ref) == pytest.approx(dv, rel=1e-13, abs=1e-13)

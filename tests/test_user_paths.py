@@ -114,3 +114,54 @@ def test_a_study_over_a_user_path_is_refused_not_run_on_the_circle(tmp_path):
     spec.write_text('scenario = "lab-route"\ncontrollers = ["asmc"]\n[grid]\n"plant.m_G" = {values = [1.0, 1.1]}\n')
     with pytest.raises(UsageError, match="tracks a user path"):
         load_study(spec)
+
+
+def test_route_file_is_the_tables_file_or_its_waypoints_written_once_by_content(tmp_path):
+    from cosim.engine.reference import route_file
+    import hashlib
+    import tempfile
+    assert route_file({"curve": "circle"}) is None
+    f = tmp_path / "r.csv"
+    assert route_file({"file": str(f)}) == f.resolve()
+    table = {"waypoints": [[0, 0], [2.5, 0, 1], [2.5, 1]]}
+    text = "x,y,stop\n0.0,0.0,0\n2.5,0.0,1\n2.5,1.0,0\n"
+    out = route_file(table)
+    name = hashlib.sha256(text.encode()).hexdigest()[:16] + ".csv"
+    assert out == Path(tempfile.gettempdir()) / "wmr_routes" / name
+    assert out.read_text() == text
+    assert route_file(dict(table)) == out and out.read_text() == text      # the same file again
+    assert not list(out.parent.glob(f"{name[:-4]}*.tmp"))                   # no temporary left
+
+
+def test_generator_parameters_name_the_curve_by_id_and_the_route_file(tmp_path):
+    from cosim.engine.reference import generator_parameters, route_file
+    assert generator_parameters({"curve": "figure-eight", "eight_size": 2.0}) == {"curve": 5, "eight_size": 2.0}
+    assert generator_parameters({"radius": 2.0}) == {"curve": 1, "radius": 2.0}      # circle by default
+    wp = {"waypoints": [[0.0, 0.0], [3.0, 0.0]], "v_max": 0.4}
+    assert generator_parameters(wp) == {"v_max": 0.4, "curve": 0, "path_file": str(route_file(wp))}
+    assert generator_parameters(wp, "/x/given.csv") == {"v_max": 0.4, "curve": 0, "path_file": "/x/given.csv"}
+    f = tmp_path / "route.csv"
+    assert generator_parameters({"file": str(f), "curve": "path"}) == {"curve": 0, "path_file": str(f.resolve())}
+
+
+def test_path_of_sampler_and_sample_xy_of_a_table(tmp_path):
+    from controller.reference import FROM_INPUTS, circle
+    from cosim.engine.reference import path_of, sample_xy, sampler
+    (tmp_path / "r.csv").write_text("x,y\n0,0\n2,0\n")
+    p = path_of({"file": "r.csv"}, base_dir=tmp_path)
+    assert p.kind == "waypoints" and p.sample(0.0)[:2] == (0.0, 0.0)
+    assert p.sample(p.t_end + 1.0)[:2] == pytest.approx((2.0, 0.0), abs=1e-12)   # at rest at the end
+    assert sampler(1, p) == p.sample and sampler(FROM_INPUTS, None) is None and sampler(1, None) is circle
+    line = path_of({"curve": "line", "line_speed": 0.25})
+    xy = sample_xy(line.sample, 2.0, 6.0, n=5)
+    # the line from the origin along +x at 0.25 m/s, at t = 2, 3, 4, 5, 6 s
+    assert xy.shape == (5, 2)
+    assert xy[:, 0].tolist() == pytest.approx([0.5, 0.75, 1.0, 1.25, 1.5], abs=1e-15)
+    assert xy[:, 1].tolist() == [0.0] * 5
+    assert sample_xy(line.sample, 0.0, 1.0).shape == (2000, 2)
+
+
+def test_builtin_only_refuses_what_is_not_a_built_in_curve():
+    assert builtin_only({"curve": "path"}) is None and builtin_only({"curve": 0}) is None
+    assert builtin_only({"curve": 9}) is None and builtin_only({"curve": "spiral"}) is None
+    assert builtin_only({"curve": "trifolium-printed"}) == 3
