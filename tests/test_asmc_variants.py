@@ -282,3 +282,15 @@ def test_fmu_loop_equals_the_inprocess_loop_under_lab_conditions(fmu_dir):
                           controller_period=s.controller_period)
     for name in ("tau_R", "tau_L", "x_true", "y_true"):
         np.testing.assert_allclose(res.arrays[name], ref[name], rtol=0, atol=1e-9)
+
+
+def test_a_state_saved_without_the_eso_and_pose_filter_restores_them_at_zero():
+    """A state written before the ESO and the pose filter existed (no "eso", "pose_f")."""
+    law = Asmc(AsmcParams(accel_source=1, t_pose_filter=0.01))
+    law.step(1.0, 1e-3, Measurement(4.0, 1.0, 2.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 5.0, 4.0), BUILTIN[CIRCLE](1.0))
+    st = law.get_state()
+    assert st["eso"] != [0.0] * 4 and st["pose_f"] != [0.0] * 4
+    old = {k: v for k, v in st.items() if k not in ("eso", "pose_f")}
+    law.set_state(old)
+    assert law.eso == (0.0, 0.0, 0.0, 0.0) and law.pose_f == (0.0, 0.0, 0.0, 0.0)
+    assert law.xi1 == tuple(st["xi1"]) and law.tau == tuple(st["tau"])

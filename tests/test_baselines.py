@@ -391,3 +391,9 @@ def test_kanayama_command_derivative_with_the_heading_given_by_the_reference():
     cmd = wheel_command(p, meas(0.2, -0.1, th0, wR=wR, wL=wL), path.sample_full(t0))
     dt = 1e-5
     assert (phi_c(dt) - phi_c(-dt)) / (2 * dt) == pytest.approx(cmd.phi_ddot_c, rel=1e-6, abs=1e-6)
+
+
+def test_kanayama_command_carries_the_odometry_speed_and_rate():
+    m, _, (v, w) = _general_pose()
+    cmd = wheel_command(KanayamaParams(**GAINS), m, circle(3.0))
+    assert (cmd.v, cmd.w) == pytest.approx((0.675, 0.75), rel=1e-12) and (cmd.v, cmd.w) == pytest.approx((v, w))

@@ -307,3 +307,60 @@ def test_builtin_curves_are_named_and_the_line_runs_along_its_heading():
     vx, vy = 0.4 * math.cos(0.6), 0.4 * math.sin(0.6)
     assert line.sample(2.0) == pytest.approx((1.0 + 2 * vx, -1.0 + 2 * vy, vx, vy, 0, 0, 0, 0), rel=1e-14, abs=0)
     assert line.heading(2.0) == pytest.approx((0.6, 0.0, 0.0), abs=1e-15)
+
+
+# --- path files: every refusal, whole (a user reads them) -------------------------------------
+
+HEADER_MSG = "the header {h!r} must name the columns x, y and optionally t (a timed path) or stop, each once"
+
+
+@pytest.mark.parametrize("text, line, message", [
+    ("# c\nx,z\n0,0\n", 2, ": " + HEADER_MSG.format(h="x,z")),             # an unknown column
+    ("# c\nx,y,z\n0,0,0\n", 2, ": " + HEADER_MSG.format(h="x,y,z")),       # known ones with an unknown one
+    ("# c\nx,y,y\n0,0,0\n", 2, ": " + HEADER_MSG.format(h="x,y,y")),       # a column twice
+    ("# c\nt,x\n0,0\n", 2, ": " + HEADER_MSG.format(h="t,x")),             # no y
+    ("# c\nt,x,y,stop\n0,0,0,0\n", 2, ": a timed path (t) has no stop column"),
+    ("# c\n1,2,3,4\n", 2, ": 4 columns without a header; give x,y or t,x,y, or a header row naming the columns"),
+    ("# c\nx,y\n0,0\n1,2,3\n", 4, ": 3 cells, expected 2 (x,y)"),
+    ("x,y,stop\n0,0,0\n1,0,2\n", 3, ", column 3 (stop): '2' must be 0 or 1"),
+    ("t,x,y\n0,0,0\n1,inf,0\n", 3, ", column 2 (x): 'inf' is not a finite number"),
+])
+def test_a_bad_path_file_is_refused_with_its_line_and_reason(tmp_path, text, line, message):
+    f = _csv(tmp_path, text)
+    with pytest.raises(PathError) as exc:
+        load_path_file(f, P)
+    assert str(exc.value) == f"{f}, line {line}{message}"
+
+
+def test_a_path_file_that_is_missing_a_folder_unreadable_or_empty_is_named(tmp_path):
+    from controller.paths.files import read_path_file
+    cases = {tmp_path / "none.csv": "not found", tmp_path: "is not a file",
+             _csv(tmp_path, "# only a comment\n\n , \n", "empty.csv"): "holds no samples"}
+    for f, what in cases.items():
+        with pytest.raises(PathError) as exc:
+            read_path_file(f)
+        assert str(exc.value) == f"path file {str(f)!r} {what}"
+    bad = tmp_path / "latin1.csv"
+    bad.write_bytes(b"x,y\n0,0\n1,\xe9\n")
+    with pytest.raises(PathError) as exc:
+        read_path_file(bad)
+    assert str(exc.value).startswith(f"path file {str(bad)!r} cannot be read: ") and "utf-8" in str(exc.value)
+
+
+def test_a_path_file_with_a_byte_order_mark_indented_comments_or_no_header_is_read(tmp_path):
+    from controller.paths.files import read_path_file
+    f = tmp_path / "bom.csv"
+    f.write_bytes("\ufeffx,y,stop\n   # an indented comment\n0,0,0\n2.5,0,1\n".encode("utf-8"))
+    assert read_path_file(f) == {"x": [0.0, 2.5], "y": [0.0, 0.0], "stop": [0.0, 1.0]}
+    assert read_path_file(_csv(tmp_path, "0,0,0\n1,2,0\n", "t.csv")) == {"t": [0.0, 1.0], "x": [0.0, 2.0],
+                                                                       "y": [0.0, 0.0]}
+    assert read_path_file(_csv(tmp_path, "0,1\n2,3\n", "xy.csv")) == {"x": [0.0, 2.0], "y": [1.0, 3.0]}
+
+
+def test_a_spin_rests_at_its_ends():
+    from controller.paths.base import Spin
+    sp = Spin(1.0, 2.0, 0.5, -0.5, 0.3, 1.2)
+    for t, th in ((0.0, 0.3), (1.0, 0.3), (3.0, 1.5), (9.0, 1.5)):
+        assert sp.at(t) == pytest.approx((0.5, -0.5, 0, 0, 0, 0, 0, 0, th, 0.0, 0.0), abs=1e-15)
+    # mid-turn: half the angle, the septic step's peak rate 35/16 dth / T
+    assert sp.at(2.0)[8:10] == pytest.approx((0.9, 35.0 / 16.0 * 1.2 / 2.0), rel=1e-12)
