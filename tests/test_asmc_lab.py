@@ -177,3 +177,12 @@ def test_one_run_job_tags_its_row(monkeypatch):
     assert seen[-1][1] == "dosm" and seen[-1][0].per_controller["dosm"]["K_s"] == 1.5
     sc, _ = seen[-1]
     assert sc.controller_period == 0.005 and sc.plant["tau_limit"] == 3.0
+
+
+def test_relabel_keeps_the_fields_unit_range_and_meaning_and_appends_the_note():
+    from controller.asmc_lab import relabel
+    base = dict(AsmcParams.__dataclass_fields__["tau_max"].metadata)
+    f = relabel("tau_max", 7.5, "your motors")
+    assert f.default == 7.5 and dict(f.metadata) == {**base, "doc": base["doc"] + "; your motors"}
+    g = relabel("switching", 1)
+    assert g.default == 1 and dict(g.metadata) == dict(AsmcParams.__dataclass_fields__["switching"].metadata)

@@ -295,3 +295,27 @@ def test_heading_at_rest_follows_the_acceleration_or_is_zero():
     assert heading((0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0)) == (math.pi / 2, 0.0, 0.0, 0.0)
     assert heading((0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0)) == (math.pi, 0.0, 0.0, 0.0)
     assert heading((1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_reference_inputs_are_the_position_eight_or_all_eleven_with_the_heading():
+    from controller.common import ControllerParams, reference_inputs
+    values = tuple(float(k) for k in range(12))
+    assert reference_inputs(ControllerParams(ref_heading=0), values) == values[:8]
+    assert reference_inputs(ControllerParams(ref_heading=1), values) == values[:11]
+    assert type(reference_inputs(ControllerParams(), list(values))) is tuple
+
+
+def test_plant_step_of_the_class_is_the_lab_step_and_equals_the_ideal_one_when_all_is_off():
+    """Plant.step (what an instance's step replaces) runs _step_lab; with the lab off it gives
+    the floats of _step_ideal, which the instance uses then."""
+    a, b = Plant(PlantParams()), Plant(PlantParams())
+    assert a.step == a._step_ideal
+    for k in range(5):
+        Plant.step(a, k * 1e-3, 1e-3, 1.0, -0.5)
+        b.step(k * 1e-3, 1e-3, 1.0, -0.5)
+    assert a.state == b.state and a.outputs() == b.outputs() and a.tau == b.tau
+    lab = PlantParams(tau_limit=0.5)
+    c, d = Plant(lab), Plant(lab)
+    Plant.step(c, 0.0, 1e-3, 1.0, -0.8)
+    d._step_lab(0.0, 1e-3, 1.0, -0.8)
+    assert c.state == d.state and c.tau == (0.5, -0.5)
