@@ -271,3 +271,52 @@ def test_fmu_loop_equals_the_inprocess_loop_with_the_estimator(fmu_dir):
                           controller_period=s.controller_period)
     for name in ("tau_R", "tau_L", "x_true", "y_true"):
         np.testing.assert_allclose(res.arrays[name], ref[name], rtol=0, atol=1e-9)
+
+
+def _lag_mean_and_end(ta, u, T, h, n=20000):
+    """The first-order lag tau' = (u - tau) / T from ta over h, by RK4 at h/n: (mean, end)."""
+    tau, dt, area = ta, h / n, 0.0
+    f = lambda x: (u - x) / T                              # noqa: E731
+    for _ in range(n):
+        k1 = f(tau)
+        k2 = f(tau + 0.5 * dt * k1)
+        k3 = f(tau + 0.5 * dt * k2)
+        k4 = f(tau + dt * k3)
+        new = tau + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        area += 0.5 * dt * (tau + new)                     # trapezoid: O(dt^2) over the period
+        tau = new
+    return area / h, tau
+
+
+@pytest.mark.parametrize("T", [0.5, 0.02])
+def test_applied_torque_mean_and_end_of_the_period_follow_the_clamped_command_through_the_lag(T):
+    p = AsmcParams(estimator=2, motor_lag=T, tau_max=20.0)
+    est = PointEstimator(p)
+    est.tau_a = (1.0, -2.0)
+    cmd, h = (30.0, 4.0), 0.01                  # the right wheel's command is clamped to 20
+    mean = est.applied_mean(cmd, h)
+    for i, (ta, u) in enumerate(((1.0, 20.0), (-2.0, 4.0))):
+        m, end = _lag_mean_and_end(ta, u, T, h)
+        assert mean[i] == pytest.approx(m, rel=1e-9, abs=1e-9)
+    est.advance_torque(cmd, h)
+    assert est.tau_a == pytest.approx((_lag_mean_and_end(1.0, 20.0, T, h)[1],
+                                       _lag_mean_and_end(-2.0, 4.0, T, h)[1]), rel=1e-12)
+    none = PointEstimator(AsmcParams(estimator=2, tau_max=20.0))        # no lag: the clamped command
+    none.tau_a = (1.0, -2.0)
+    assert none.applied_mean(cmd, h) == (20.0, 4.0)
+
+
+def test_the_laws_filter_corrects_after_its_first_sample_and_reads_the_accelerometer_only_when_told():
+    """From the second sample the filter is corrected (its position variance falls below the
+    pose sensor's), not restarted; without the accelerometer its D variance stays larger."""
+    m = Measurement(4.0, 1.0, 2.0, 0.1, 0.2, 0.3, 0.5, -0.4, 0.1, 5.0, 4.0)
+    laws = {}
+    for acc in (0, 1):
+        law = Asmc(AsmcParams(**dict(EST_SET, est_acc=acc)))
+        for k in range(5):
+            law.step(k * H, H, m, BUILTIN[CIRCLE](k * H))
+        laws[acc] = law
+    r_pos = noise_variances(laws[1].p)[0]
+    for law in laws.values():
+        assert law.est.P[0][0] < 0.6 * r_pos and law.est.P[1][0] < 0.6 * r_pos
+    assert laws[0].est.P[0][8] > 2.0 * laws[1].est.P[0][8]
