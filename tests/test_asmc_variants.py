@@ -294,3 +294,12 @@ def test_a_state_saved_without_the_eso_and_pose_filter_restores_them_at_zero():
     law.set_state(old)
     assert law.eso == (0.0, 0.0, 0.0, 0.0) and law.pose_f == (0.0, 0.0, 0.0, 0.0)
     assert law.xi1 == tuple(st["xi1"]) and law.tau == tuple(st["tau"])
+
+
+def test_slew_magnitude_by_hand():
+    from controller.asmc import slew_magnitude
+    assert slew_magnitude(0.5, 0.4, 0.01) == pytest.approx(0.41)      # growth limited to one step
+    assert slew_magnitude(-0.5, -0.4, 0.01) == pytest.approx(-0.41)
+    assert slew_magnitude(0.3, 0.4, 0.01) == 0.3                       # a fall is free
+    assert slew_magnitude(-2.0, 0.4, 0.01) == -0.01                    # through zero: from zero
+    assert slew_magnitude(2.0, 0.0, 0.01) == 0.01

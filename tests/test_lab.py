@@ -278,3 +278,22 @@ def test_true_error_is_the_reference_minus_the_true_position():
     tt = np.arange(20000) * 1e-3
     ex, ey = true_error(tt, np.zeros_like(tt), np.zeros_like(tt), CIRCLE)
     assert ex[-1] == circle(tt[-1])[0] and ey[9000] == circle(tt[9000])[1]
+
+
+def test_a_restored_plant_keeps_its_sensor_sample_time_and_a_hand_written_state_starts_the_encoders():
+    p = PlantParams(sensor_period=0.005, encoder_cpr=1024)
+    a = Plant(p)
+    for k in range(7):
+        a.step(k * 1e-3, 1e-3, 2.0, 1.0)
+    st = a.get_state()
+    assert st["t_sample"] == pytest.approx(0.005) and a.t == pytest.approx(0.007)
+    b = Plant(p)
+    b.set_state(st)
+    assert b.t_sample == a.t_sample and b.outputs() == a.outputs()
+    c = Plant(p)
+    c.set_state({"t": 1.0, "state": [0.0, 0.0, 0.0, 1.0, -2.0, 0.0, 0.0], "tau": [0.0, 0.0],
+                 "impulse_done": True})
+    q = 2 * math.pi / 1024
+    y = c.outputs()
+    assert c.t_sample == 1.0
+    assert (y[3], y[4]) == (math.floor(1.0 / q) * q, math.floor(-2.0 / q) * q)

@@ -12,7 +12,7 @@ import math
 import pytest
 
 from controller import reference as cref
-from controller.paths import (PathError, ReferenceParams, load_path_file, make_path, path_from_table,
+from controller.paths import (TABLE_KEYS, PathError, ReferenceParams, load_path_file, make_path, path_from_table,
                               timed_path, waypoint_path)
 from controller.paths.waypoints import _Leg
 
@@ -364,3 +364,33 @@ def test_a_spin_rests_at_its_ends():
         assert sp.at(t) == pytest.approx((0.5, -0.5, 0, 0, 0, 0, 0, 0, th, 0.0, 0.0), abs=1e-15)
     # mid-turn: half the angle, the septic step's peak rate 35/16 dth / T
     assert sp.at(2.0)[8:10] == pytest.approx((0.9, 35.0 / 16.0 * 1.2 / 2.0), rel=1e-12)
+
+
+def test_a_bad_reference_table_is_refused_whole():
+    known = ", ".join(TABLE_KEYS)
+    cases = [
+        ({"a_max": 1.0, "zzz": 2}, "[reference]: unknown key 'a_max' (did you mean a_t_max, a_n_max, v_max?), "
+                                   f"'zzz'; known: {known}"),
+        ({"curve": "circel"}, "[reference]: curve = 'circel' is unknown (did you mean circle?); use one of "
+                              "path, circle, trifolium, trifolium-printed, line, figure-eight"),
+        ({"curve": "qqq"}, "[reference]: curve = 'qqq' is unknown; use one of "
+                           "path, circle, trifolium, trifolium-printed, line, figure-eight"),
+        ({"file": 5}, "[reference]: file = 5 must be a file name"),
+        ({"file": ""}, "[reference]: file = '' must be a file name"),
+        ([["x", 1]], "[reference] must be a table, got list"),
+    ]
+    for table, message in cases:
+        with pytest.raises(PathError) as exc:
+            path_from_table(table)
+        assert str(exc.value) == message
+
+
+def test_a_bad_path_file_is_named_in_its_message(tmp_path):
+    timed = _csv(tmp_path, "t,x,y\n0,0,0\n1,1,0\n1,2,0\n", "timed.csv")
+    with pytest.raises(PathError) as exc:
+        load_path_file(timed, P)
+    assert str(exc.value).startswith(f"{timed}: sample 3: t = 1.0 s does not increase")
+    once = _csv(tmp_path, "x,y\n0,0\n", "one.csv")
+    with pytest.raises(PathError) as exc:
+        load_path_file(once, P)
+    assert str(exc.value) == f"{once}: a waypoint path needs at least 2 waypoints, got 1"

@@ -365,3 +365,24 @@ def test_smooth_onset_reaches_the_same_wheel_speeds_as_the_impulse():
         # same momentum, shifted by ~T/2 = 25 ms: the omega-coupling (~0.6 rad/s2) over 25 ms
         assert ws == pytest.approx(wi, abs=0.02)
         assert np.max(np.abs(wd - wi)) > 0.4  # while dropping the Dirac misses the whole jump
+
+
+def test_a_lag_at_its_command_is_invisible_and_a_lag_step_is_rk4_accurate():
+    """The motor lag's RK4 (9 states) at t = 3 s, slips and tau_d acting, unequal wheels: a lag
+    state already at the command moves the body exactly as the plant without lag does; from
+    elsewhere the applied torque follows u + (tau0 - u) exp(-h / T) to RK4's accuracy."""
+    from plant.wmr import Plant, PlantParams
+    p = dict(x0=0.0, y0=0.0, theta0=0.4)
+    lagged, plain = Plant(PlantParams(**p, motor_lag=0.03)), Plant(PlantParams(**p))
+    for pl in (lagged, plain):
+        pl.reset(3.0)
+    lagged.tau = (4.0, -2.0)
+    for k in range(3):
+        lagged.step(3.0 + k * 0.002, 0.002, 4.0, -2.0)
+        plain.step(3.0 + k * 0.002, 0.002, 4.0, -2.0)
+    assert lagged.tau == (4.0, -2.0)
+    assert lagged.state == pytest.approx(plain.state, rel=1e-13, abs=1e-13)
+    lagged.tau = (1.0, -0.5)
+    lagged.step(3.006, 0.002, 4.0, -2.0)
+    e = math.exp(-0.002 / 0.03)            # RK4's error on exp(-x), x = 1/15: x^5 / 120 = 1e-8
+    assert lagged.tau == pytest.approx((4.0 + (1.0 - 4.0) * e, -2.0 + (-0.5 + 2.0) * e), abs=1e-7)
