@@ -320,3 +320,31 @@ def test_the_laws_filter_corrects_after_its_first_sample_and_reads_the_accelerom
     for law in laws.values():
         assert law.est.P[0][0] < 0.6 * r_pos and law.est.P[1][0] < 0.6 * r_pos
     assert laws[0].est.P[0][8] > 2.0 * laws[1].est.P[0][8]
+
+
+def test_the_filter_starts_at_the_first_sample_and_reads_no_disturbance_on_the_nominal_plant():
+    """The nominal plant (no slip, no tau_d), wheels turning unequally: the first sample
+    starts the filter at the measured P (then one prediction); at the second the
+    accelerometer, less the model of P's acceleration under the applied torque, reads 0."""
+    pl = Plant(PlantParams(slip_on=0, dist_on=0, x0=1.0, y0=2.0, theta0=0.7))
+    pl.reset(0.0)
+    pl.set_state({"t": 0.0, "state": [1.0, 2.0, 0.7, 0.0, 0.0, 6.0, 3.0], "tau": [0.0, 0.0],
+                  "impulse_done": True})
+    law = Asmc(AsmcParams(estimator=1, **LAB_SIGMAS))
+    r_pos = noise_variances(law.p)[0]
+    for k in range(2):
+        y = pl.outputs()
+        m = Measurement(*[y[i] for i in _IDX])
+        tau = law.step(k * H, H, m, BUILTIN[CIRCLE](k * H))
+        if k == 0:
+            d, c, s = 0.1, math.cos(0.7), math.sin(0.7)
+            pm = (m.x + d * c, m.y + d * s)
+            vm = (m.x_dot - d * s * m.theta_dot, m.y_dot + d * c * m.theta_dot)
+            # started at (pm, vm), predicted over H: within H^2/2 |u| of pm + H vm
+            assert law.est.position == pytest.approx((pm[0] + H * vm[0], pm[1] + H * vm[1]), abs=1e-3)
+            assert law.est.P[0][0] >= r_pos and law.est.P[1][0] >= r_pos
+        assert abs(m.theta_ddot) > 0.1 and abs(m.theta_dot) > 0.1   # the accelerometer's rotation terms act
+        pl.step(k * H, H, *tau)
+    # 1e-3: the model reads the estimated velocity of P, one prediction old; a sign slip in
+    # the accelerometer's 2 d theta_ddot terms gives 2e-2
+    assert law.est.disturbance == pytest.approx((0.0, 0.0), abs=3e-3)
