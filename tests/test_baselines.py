@@ -397,3 +397,14 @@ def test_kanayama_command_carries_the_odometry_speed_and_rate():
     m, _, (v, w) = _general_pose()
     cmd = wheel_command(KanayamaParams(**GAINS), m, circle(3.0))
     assert (cmd.v, cmd.w) == pytest.approx((0.675, 0.75), rel=1e-12) and (cmd.v, cmd.w) == pytest.approx((v, w))
+
+
+def test_kanayama_unlimited_integrator_is_forward_euler_to_the_last_bit():
+    """No limit: int e_v += h e_v exactly (no back-calculation and its rounding)."""
+    law = Kanayama(KanayamaParams(**GAINS))
+    m, _, _ = _general_pose()
+    for k in range(20):
+        before = law.integral
+        law.step(k * 1e-3, 1e-3, m._replace(phi_dot_R=6.0 + 0.1 * k, phi_dot_L=3.0 - 0.05 * k), circle(k * 1e-3))
+        e_v = (law.diag["e_v_R"], law.diag["e_v_L"])
+        assert law.integral == (before[0] + 1e-3 * e_v[0], before[1] + 1e-3 * e_v[1])
