@@ -373,6 +373,9 @@ def test_a_bad_reference_table_is_refused_whole():
                                    f"'zzz'; known: {known}"),
         ({"curve": "circel"}, "[reference]: curve = 'circel' is unknown (did you mean circle?); use one of "
                               "path, circle, trifolium, trifolium-printed, line, figure-eight"),
+        ({"curve": "trifolum"}, "[reference]: curve = 'trifolum' is unknown (did you mean trifolium, "
+                                "trifolium-printed?); use one of path, circle, trifolium, trifolium-printed, line, "
+                                "figure-eight"),
         ({"curve": "qqq"}, "[reference]: curve = 'qqq' is unknown; use one of "
                            "path, circle, trifolium, trifolium-printed, line, figure-eight"),
         ({"file": 5}, "[reference]: file = 5 must be a file name"),
@@ -394,3 +397,9 @@ def test_a_bad_path_file_is_named_in_its_message(tmp_path):
     with pytest.raises(PathError) as exc:
         load_path_file(once, P)
     assert str(exc.value) == f"{once}: a waypoint path needs at least 2 waypoints, got 1"
+
+
+def test_a_tables_file_is_relative_to_the_working_folder_by_default(tmp_path, monkeypatch):
+    (tmp_path / "r.csv").write_text("x,y\n0,0\n2,0\n")
+    monkeypatch.chdir(tmp_path)
+    assert path_from_table({"file": "r.csv"}).sample(1e3)[:2] == pytest.approx((2.0, 0.0), abs=1e-12)

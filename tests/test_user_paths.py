@@ -116,10 +116,11 @@ def test_a_study_over_a_user_path_is_refused_not_run_on_the_circle(tmp_path):
         load_study(spec)
 
 
-def test_route_file_is_the_tables_file_or_its_waypoints_written_once_by_content(tmp_path):
+def test_route_file_is_the_tables_file_or_its_waypoints_written_once_by_content(tmp_path, monkeypatch):
     from cosim.engine.reference import route_file
     import hashlib
     import tempfile
+    monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path))     # a fresh wmr_routes/
     assert route_file({"curve": "circle"}) is None
     f = tmp_path / "r.csv"
     assert route_file({"file": str(f)}) == f.resolve()
@@ -127,10 +128,11 @@ def test_route_file_is_the_tables_file_or_its_waypoints_written_once_by_content(
     text = "x,y,stop\n0.0,0.0,0\n2.5,0.0,1\n2.5,1.0,0\n"
     out = route_file(table)
     name = hashlib.sha256(text.encode()).hexdigest()[:16] + ".csv"
-    assert out == Path(tempfile.gettempdir()) / "wmr_routes" / name
+    assert out == tmp_path / "wmr_routes" / name
     assert out.read_text() == text
-    assert route_file(dict(table)) == out and out.read_text() == text      # the same file again
-    assert not list(out.parent.glob(f"{name[:-4]}*.tmp"))                   # no temporary left
+    assert sorted(p.name for p in out.parent.iterdir()) == [name]          # no temporary left
+    out.write_text("kept")                                                  # named by content: never rewritten
+    assert route_file(dict(table)) == out and out.read_text() == "kept"
 
 
 def test_generator_parameters_name_the_curve_by_id_and_the_route_file(tmp_path):
@@ -142,14 +144,17 @@ def test_generator_parameters_name_the_curve_by_id_and_the_route_file(tmp_path):
     assert generator_parameters(wp, "/x/given.csv") == {"v_max": 0.4, "curve": 0, "path_file": "/x/given.csv"}
     f = tmp_path / "route.csv"
     assert generator_parameters({"file": str(f), "curve": "path"}) == {"curve": 0, "path_file": str(f.resolve())}
+    assert generator_parameters({"file": str(f)}) == {"curve": 0, "path_file": str(f.resolve())}   # path by default
 
 
-def test_path_of_sampler_and_sample_xy_of_a_table(tmp_path):
+def test_path_of_sampler_and_sample_xy_of_a_table(tmp_path, monkeypatch):
     from controller.reference import FROM_INPUTS, circle
     from cosim.engine.reference import path_of, sample_xy, sampler
     (tmp_path / "r.csv").write_text("x,y\n0,0\n2,0\n")
     p = path_of({"file": "r.csv"}, base_dir=tmp_path)
     assert p.kind == "waypoints" and p.sample(0.0)[:2] == (0.0, 0.0)
+    monkeypatch.chdir(tmp_path)                                             # file relative to "." by default
+    assert path_of({"file": "r.csv"}).t_end == p.t_end
     assert p.sample(p.t_end + 1.0)[:2] == pytest.approx((2.0, 0.0), abs=1e-12)   # at rest at the end
     assert sampler(1, p) == p.sample and sampler(FROM_INPUTS, None) is None and sampler(1, None) is circle
     line = path_of({"curve": "line", "line_speed": 0.25})
