@@ -348,3 +348,18 @@ def test_the_filter_starts_at_the_first_sample_and_reads_no_disturbance_on_the_n
     # 1e-3: the model reads the estimated velocity of P, one prediction old; a sign slip in
     # the accelerometer's 2 d theta_ddot terms gives 2e-2
     assert law.est.disturbance == pytest.approx((0.0, 0.0), abs=3e-3)
+
+
+def test_with_the_rigid_body_terms_the_nominal_plant_leaves_no_d2():
+    """model_terms = 1 on the nominal plant (no slip, no tau_d): F holds every term of
+    x2_dot, so D2 = zp_ddot + lambda x1_dot - (K + D - h M^-1 tau_a) - F is ~0."""
+    pl = Plant(PlantParams(slip_on=0, dist_on=0, x0=1.0, y0=2.0, theta0=0.7))
+    pl.set_state({"t": 0.0, "state": [1.0, 2.0, 0.7, 0.0, 0.0, 6.0, 3.0], "tau": [0.0, 0.0],
+                  "impulse_done": True})
+    law = Asmc(AsmcParams(estimator=1, model_terms=1, **LAB_SIGMAS))
+    for k in range(3):
+        y = pl.outputs()
+        tau = law.step(k * H, H, Measurement(*[y[i] for i in _IDX]), BUILTIN[CIRCLE](k * H))
+        pl.step(k * H, H, *tau)
+    # 1e-2: the filter's one-prediction-old velocity of P; F, K and zp_ddot are ~1-10 m/s2
+    assert law.d2_hat == pytest.approx((0.0, 0.0), abs=1e-2)
