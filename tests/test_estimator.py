@@ -363,3 +363,18 @@ def test_with_the_rigid_body_terms_the_nominal_plant_leaves_no_d2():
         pl.step(k * H, H, *tau)
     # 1e-2: the filter's one-prediction-old velocity of P; F, K and zp_ddot are ~1-10 m/s2
     assert law.d2_hat == pytest.approx((0.0, 0.0), abs=1e-2)
+
+
+def test_with_the_rigid_body_terms_d2_is_minus_the_filters_disturbance():
+    """model_terms = 1: F = zp_ddot + lambda x1_dot - K, so D2 = ... - K - D - F = -D, the
+    filter's disturbance of P, exactly; here under a constant tau_d the filter has found."""
+    pl = Plant(PlantParams(slip_on=0, dist_amp_R=0.0, dist_amp_L=0.0, x0=1.0, y0=2.0, theta0=0.7))
+    law = Asmc(AsmcParams(estimator=1, model_terms=1, **LAB_SIGMAS))
+    for k in range(40):
+        y = pl.outputs()
+        tau = law.step(k * H, H, Measurement(*[y[i] for i in _IDX]), BUILTIN[CIRCLE](k * H))
+        D = law.est.disturbance          # the predict after the law leaves D as it was
+        assert law.d2_hat == pytest.approx((-D[0], -D[1]), rel=1e-9, abs=1e-12)
+        for j in range(5):
+            pl.step(k * H + j * 1e-3, 1e-3, *tau)
+    assert min(abs(D[0]), abs(D[1]), abs(D[0] - D[1])) > 0.05      # found, and not the same on both axes
