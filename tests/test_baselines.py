@@ -270,6 +270,9 @@ def test_fmu_run_equals_the_inprocess_loop(fmu_dir, name, scenario):
 
 # --- the laws term by term at a general pose (mutation testing, docs/testing.md) ------------
 
+from controller.ctpid import DIAG_NAMES as CTPID_DIAG  # noqa: E402
+
+
 def _general_pose(slip=True):
     """A robot at (1, 2), heading 0.7, wheels at 6 and 3 rad/s; with ``slip`` its velocity
     sensors read 0.9 m/s along the heading and 0.3 rad/s, not what the wheels say."""
@@ -299,7 +302,7 @@ def test_ctpid_errors_acceleration_and_integral_by_hand_at_a_general_pose(vel_so
     a = (zpdd[0] + 9.0 * ed[0] + 24.0 * e[0] + 16.0 * 0.01, zpdd[1] + 9.0 * ed[1] + 24.0 * e[1] - 16.0 * 0.02)
     law.step(3.0, h, m, ref)
     dg = law.diag
-    assert set(dg) == set(ctpid_diag_names())
+    assert set(dg) == set(CTPID_DIAG)
     assert (dg["e_P_x"], dg["e_P_y"]) == pytest.approx(e, rel=1e-12)
     assert (dg["a_x"], dg["a_y"]) == pytest.approx(a, rel=1e-12)
     assert (dg["int_e_P_x"], dg["int_e_P_y"]) == pytest.approx((0.01 + h * e[0], -0.02 + h * e[1]), rel=1e-12)
@@ -311,11 +314,6 @@ def test_ctpid_errors_acceleration_and_integral_by_hand_at_a_general_pose(vel_so
     beta = 10.0 * 0.2 * R * R / (2 * B)          # notes item 3, by hand
     tau = (M11 * ph[0] + M12 * ph[1] + beta * w * 3.0, M12 * ph[0] + M11 * ph[1] - beta * w * 6.0)
     assert law.tau == pytest.approx(tau, rel=1e-12)
-
-
-def ctpid_diag_names():
-    from controller.ctpid import DIAG_NAMES
-    return DIAG_NAMES
 
 
 @pytest.mark.parametrize("omega_n, zeta, omega_i", [(4.0, 1.0, 1.0), (1.0, 0.5, 1.0)])   # K_i = 16, 1
