@@ -403,3 +403,70 @@ def test_a_tables_file_is_relative_to_the_working_folder_by_default(tmp_path, mo
     (tmp_path / "r.csv").write_text("x,y\n0,0\n2,0\n")
     monkeypatch.chdir(tmp_path)
     assert path_from_table({"file": "r.csv"}).sample(1e3)[:2] == pytest.approx((2.0, 0.0), abs=1e-12)
+
+
+# --- timed paths: derivatives, heading over several turns, rest at the ends, the limits checked
+
+LOOSE = ReferenceParams(curve=0, v_max=10.0, a_t_max=10.0, a_n_max=10.0, j_max=50.0, kappa_max=50.0,
+                        omega_max=10.0, alpha_max=50.0)
+
+
+def _spiral_samples(turns=2.5, T=30.0, n=121, R=2.0):
+    """Samples every T/(n-1) s of a circle of radius R run ``turns`` times, smoothly started and stopped."""
+    ts = [T * k / (n - 1) for k in range(n)]
+    ang = [2.0 * math.pi * turns * (3 * (t / T) ** 2 - 2 * (t / T) ** 3) for t in ts]
+    return ts, [[R * math.cos(a), R * math.sin(a)] for a in ang]
+
+
+def test_a_timed_path_over_two_and_a_half_turns_has_consistent_derivatives_and_an_unwrapped_heading():
+    ts, pts = _spiral_samples()
+    path = timed_path(ts, pts, LOOSE)
+    dt = 1e-4
+    prev = None
+    for t in [0.37 + 0.61 * k for k in range(48)]:
+        a, b, s = path.sample_full(t - dt), path.sample_full(t + dt), path.sample_full(t)
+        for i, j in ((0, 2), (1, 3), (2, 4), (3, 5), (4, 6), (5, 7), (8, 9), (9, 10)):
+            # 1e-3: the spline is C3, its fourth derivative jumps at the knots (every 0.25 s)
+            assert (b[i] - a[i]) / (2 * dt) == pytest.approx(s[j], rel=1e-3, abs=1e-4), (t, i)
+        if prev is not None:
+            assert abs(s[8] - prev) < 1.0          # never a 2 pi jump
+        prev = s[8]
+    # the heading turns with the tangent: 2.5 turns from pi/2
+    assert path.heading(29.9)[0] == pytest.approx(math.pi / 2 + 5.0 * math.pi, abs=0.05)
+
+
+def test_a_timed_path_starts_and_ends_at_rest_on_its_first_and_last_sample():
+    ts, pts = _spiral_samples(turns=0.4, T=10.0, n=21)
+    path = timed_path(ts, pts, LOOSE)
+    for t, pt in ((1e-9, pts[0]), (10.0 - 1e-9, pts[-1])):
+        s = path.sample_full(t)
+        assert s[:2] == pytest.approx(pt, abs=1e-9)
+        assert max(abs(v) for v in s[2:8]) < 1e-5      # speed, acceleration, jerk -> 0 at the ends
+
+
+@pytest.mark.parametrize("what, limit, build", [
+    ("tangential acceleration", "a_t_max", lambda: _line45()),
+    ("lateral acceleration", "a_n_max", lambda: _spiral_samples(turns=0.5, T=12.0, n=41)),
+])
+def test_a_timed_path_is_refused_just_beyond_its_peak_and_accepted_just_below(what, limit, build):
+    ts, pts = build()
+    path = timed_path(ts, pts, LOOSE)
+    peak = 0.0
+    for k in range(1, 4000):
+        s = path.sample_full(ts[-1] * k / 4000)
+        v = math.hypot(s[2], s[3])
+        if v > 1e-6:
+            a_t = (s[2] * s[4] + s[3] * s[5]) / v
+            a_n = abs(s[2] * s[5] - s[3] * s[4]) / v
+            peak = max(peak, abs(a_t) if limit == "a_t_max" else a_n)
+    assert peak > 0.05
+    timed_path(ts, pts, LOOSE.replace(**{limit: 1.02 * peak}))
+    with pytest.raises(PathError, match=f"exceeds the {what} limit at t = "):
+        timed_path(ts, pts, LOOSE.replace(**{limit: 0.98 * peak}))
+
+
+def _line45(T=10.0, n=41):
+    """Samples of a rest-to-rest run of 3 m along the diagonal (cubic timing)."""
+    ts = [T * k / (n - 1) for k in range(n)]
+    s = [3.0 * (3 * (t / T) ** 2 - 2 * (t / T) ** 3) for t in ts]
+    return ts, [[v / math.sqrt(2.0), v / math.sqrt(2.0)] for v in s]
