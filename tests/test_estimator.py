@@ -274,3 +274,110 @@ def test_fmu_loop_equals_the_inprocess_loop_with_the_estimator(fmu_dir):
                           controller_period=s.controller_period)
     for name in ("tau_R", "tau_L", "x_true", "y_true"):
         np.testing.assert_allclose(res.arrays[name], ref[name], rtol=0, atol=1e-9)
+
+
+def _lag_mean_and_end(ta, u, T, h, n=20000):
+    """The first-order lag tau' = (u - tau) / T from ta over h, by RK4 at h/n: (mean, end)."""
+    tau, dt, area = ta, h / n, 0.0
+    f = lambda x: (u - x) / T                              # noqa: E731
+    for _ in range(n):
+        k1 = f(tau)
+        k2 = f(tau + 0.5 * dt * k1)
+        k3 = f(tau + 0.5 * dt * k2)
+        k4 = f(tau + dt * k3)
+        new = tau + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+        area += 0.5 * dt * (tau + new)                     # trapezoid: O(dt^2) over the period
+        tau = new
+    return area / h, tau
+
+
+@pytest.mark.parametrize("T", [0.5, 0.02])
+def test_applied_torque_mean_and_end_of_the_period_follow_the_clamped_command_through_the_lag(T):
+    p = AsmcParams(estimator=2, motor_lag=T, tau_max=20.0)
+    est = PointEstimator(p)
+    est.tau_a = (1.0, -2.0)
+    cmd, h = (30.0, 4.0), 0.01                  # the right wheel's command is clamped to 20
+    mean = est.applied_mean(cmd, h)
+    for i, (ta, u) in enumerate(((1.0, 20.0), (-2.0, 4.0))):
+        m, end = _lag_mean_and_end(ta, u, T, h)
+        assert mean[i] == pytest.approx(m, rel=1e-9, abs=1e-9)
+    est.advance_torque(cmd, h)
+    assert est.tau_a == pytest.approx((_lag_mean_and_end(1.0, 20.0, T, h)[1],
+                                       _lag_mean_and_end(-2.0, 4.0, T, h)[1]), rel=1e-12)
+    none = PointEstimator(AsmcParams(estimator=2, tau_max=20.0))        # no lag: the clamped command
+    none.tau_a = (1.0, -2.0)
+    assert none.applied_mean(cmd, h) == (20.0, 4.0)
+
+
+def test_the_laws_filter_corrects_after_its_first_sample_and_reads_the_accelerometer_only_when_told():
+    """From the second sample the filter is corrected (its position variance falls below the
+    pose sensor's), not restarted; without the accelerometer its D variance stays larger."""
+    m = Measurement(4.0, 1.0, 2.0, 0.1, 0.2, 0.3, 0.5, -0.4, 0.1, 5.0, 4.0)
+    laws = {}
+    for acc in (0, 1):
+        law = Asmc(AsmcParams(**dict(EST_SET, est_acc=acc)))
+        for k in range(5):
+            law.step(k * H, H, m, BUILTIN[CIRCLE](k * H))
+        laws[acc] = law
+    r_pos = noise_variances(laws[1].p)[0]
+    for law in laws.values():
+        assert law.est.P[0][0] < 0.6 * r_pos and law.est.P[1][0] < 0.6 * r_pos
+    assert laws[0].est.P[0][8] > 2.0 * laws[1].est.P[0][8]
+
+
+def test_the_filter_starts_at_the_first_sample_and_reads_no_disturbance_on_the_nominal_plant():
+    """The nominal plant (no slip, no tau_d), wheels turning unequally: the first sample
+    starts the filter at the measured P (then one prediction); at the second the
+    accelerometer, less the model of P's acceleration under the applied torque, reads 0."""
+    pl = Plant(PlantParams(slip_on=0, dist_on=0, x0=1.0, y0=2.0, theta0=0.7))
+    pl.reset(0.0)
+    pl.set_state({"t": 0.0, "state": [1.0, 2.0, 0.7, 0.0, 0.0, 6.0, 3.0], "tau": [0.0, 0.0],
+                  "impulse_done": True})
+    law = Asmc(AsmcParams(estimator=1, **LAB_SIGMAS))
+    r_pos = noise_variances(law.p)[0]
+    for k in range(2):
+        y = pl.outputs()
+        m = Measurement(*[y[i] for i in _IDX])
+        tau = law.step(k * H, H, m, BUILTIN[CIRCLE](k * H))
+        if k == 0:
+            d, c, s = 0.1, math.cos(0.7), math.sin(0.7)
+            pm = (m.x + d * c, m.y + d * s)
+            vm = (m.x_dot - d * s * m.theta_dot, m.y_dot + d * c * m.theta_dot)
+            # started at (pm, vm), predicted over H: within H^2/2 |u| of pm + H vm
+            assert law.est.position == pytest.approx((pm[0] + H * vm[0], pm[1] + H * vm[1]), abs=1e-3)
+            assert law.est.P[0][0] >= r_pos and law.est.P[1][0] >= r_pos
+        assert abs(m.theta_ddot) > 0.1 and abs(m.theta_dot) > 0.1   # the accelerometer's rotation terms act
+        pl.step(k * H, H, *tau)
+    # 1e-3: the model reads the estimated velocity of P, one prediction old; a sign slip in
+    # the accelerometer's 2 d theta_ddot terms gives 2e-2
+    assert law.est.disturbance == pytest.approx((0.0, 0.0), abs=3e-3)
+
+
+def test_with_the_rigid_body_terms_the_nominal_plant_leaves_no_d2():
+    """model_terms = 1 on the nominal plant (no slip, no tau_d): F holds every term of
+    x2_dot, so D2 = zp_ddot + lambda x1_dot - (K + D - h M^-1 tau_a) - F is ~0."""
+    pl = Plant(PlantParams(slip_on=0, dist_on=0, x0=1.0, y0=2.0, theta0=0.7))
+    pl.set_state({"t": 0.0, "state": [1.0, 2.0, 0.7, 0.0, 0.0, 6.0, 3.0], "tau": [0.0, 0.0],
+                  "impulse_done": True})
+    law = Asmc(AsmcParams(estimator=1, model_terms=1, **LAB_SIGMAS))
+    for k in range(3):
+        y = pl.outputs()
+        tau = law.step(k * H, H, Measurement(*[y[i] for i in _IDX]), BUILTIN[CIRCLE](k * H))
+        pl.step(k * H, H, *tau)
+    # 1e-2: the filter's one-prediction-old velocity of P; F, K and zp_ddot are ~1-10 m/s2
+    assert law.d2_hat == pytest.approx((0.0, 0.0), abs=1e-2)
+
+
+def test_with_the_rigid_body_terms_d2_is_minus_the_filters_disturbance():
+    """model_terms = 1: F = zp_ddot + lambda x1_dot - K, so D2 = ... - K - D - F = -D, the
+    filter's disturbance of P, exactly; here under a constant tau_d the filter has found."""
+    pl = Plant(PlantParams(slip_on=0, dist_amp_R=0.0, dist_amp_L=0.0, x0=1.0, y0=2.0, theta0=0.7))
+    law = Asmc(AsmcParams(estimator=1, model_terms=1, **LAB_SIGMAS))
+    for k in range(40):
+        y = pl.outputs()
+        tau = law.step(k * H, H, Measurement(*[y[i] for i in _IDX]), BUILTIN[CIRCLE](k * H))
+        D = law.est.disturbance          # the predict after the law leaves D as it was
+        assert law.d2_hat == pytest.approx((-D[0], -D[1]), rel=1e-9, abs=1e-12)
+        for j in range(5):
+            pl.step(k * H + j * 1e-3, 1e-3, *tau)
+    assert min(abs(D[0]), abs(D[1]), abs(D[0] - D[1])) > 0.05      # found, and not the same on both axes

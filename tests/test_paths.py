@@ -12,7 +12,7 @@ import math
 import pytest
 
 from controller import reference as cref
-from controller.paths import (PathError, ReferenceParams, load_path_file, make_path, path_from_table,
+from controller.paths import (TABLE_KEYS, PathError, ReferenceParams, load_path_file, make_path, path_from_table,
                               timed_path, waypoint_path)
 from controller.paths.waypoints import _Leg
 
@@ -273,3 +273,213 @@ def test_the_written_out_peaks_of_the_shapes_are_what_the_search_finds():
     assert poly.S3 == pytest.approx(52.5, rel=1e-12) and poly.DB_MAX == pytest.approx(10 / math.sqrt(3), rel=1e-12)
     assert poly.S2 == pytest.approx(max(abs(420 * u**2 - 1680 * u**3 + 2100 * u**4 - 840 * u**5)
                                         for u in [i / 200000 for i in range(200001)]), rel=1e-9)
+
+
+def test_sample_grid_spaces_n_times_evenly_and_samples_there():
+    line = make_path(ReferenceParams(curve=4, line_speed=0.5, x_c=1.0))
+    ts, samples = line.sample_grid(2.0, 4.0, 5)
+    assert ts == pytest.approx([2.0, 2.5, 3.0, 3.5, 4.0], abs=1e-15)
+    # x = 1 + 0.5 t along +x, heading 0
+    assert [s[0] for s in samples] == pytest.approx([2.0, 2.25, 2.5, 2.75, 3.0], abs=1e-15)
+    assert all(len(s) == 11 and s[2] == 0.5 and s[8] == 0.0 for s in samples)
+    assert line.sample_grid(0.0, 1.0, 2)[0] == [0.0, 1.0]
+    with pytest.raises(ValueError, match="n >= 2, got 1"):
+        line.sample_grid(0.0, 1.0, 1)
+
+
+def test_max_abs_finds_the_peak_between_grid_nodes():
+    from controller.paths.poly import _max_abs, bump, smoothstep7
+    assert _max_abs(lambda u: 1.0 - (u - 0.31234567) ** 2, n=10) == pytest.approx(1.0, abs=1e-12)
+    assert _max_abs(lambda u: -3.0 * u) == pytest.approx(3.0, abs=1e-12)           # at the end u = 1
+    assert _max_abs(lambda u: 2.0 * (1.0 - u) ** 2) == pytest.approx(2.0, abs=1e-12)  # at u = 0
+    # b' = 60 u (1-u)(1-2u) peaks at 1 - 2u = 1/sqrt(3), where u (1-u) = 1/6: 10/sqrt(3)
+    assert _max_abs(lambda u: bump(u)[2]) == pytest.approx(10.0 / math.sqrt(3.0), rel=1e-12)
+    # with w = 1 - 2u: sigma'' = 26.25 w (1 - w^2)^2, peak at w^2 = 1/5: 16.8/sqrt(5);
+    # sigma''' = -52.5 (1 - w^2)(1 - 5 w^2), peak |.| 52.5 at w = 0
+    assert _max_abs(lambda u: smoothstep7(u)[2]) == pytest.approx(16.8 / math.sqrt(5.0), rel=1e-12)
+    assert _max_abs(lambda u: smoothstep7(u)[3]) == pytest.approx(52.5, rel=1e-12)
+
+
+def test_inverse4_inverts_the_septics_end_conditions():
+    from controller.paths.poly import _inverse4
+    a = ([1, 1, 1, 1], [4, 5, 6, 7], [12, 20, 30, 42], [24, 60, 120, 210])
+    inv = _inverse4()
+    assert len(inv) == 4 and all(len(row) == 4 for row in inv)
+    for i in range(4):
+        for j in range(4):
+            assert sum(inv[i][k] * a[k][j] for k in range(4)) == pytest.approx(float(i == j), abs=1e-12)
+    # from rest at 0 to 1 at rest at 1 the septic is smoothstep7: c4..c7 = 35, -84, 70, -20
+    assert [row[0] for row in inv] == pytest.approx([35.0, -84.0, 70.0, -20.0], rel=1e-12)
+
+
+def test_builtin_curves_are_named_and_the_line_runs_along_its_heading():
+    from controller.paths import CURVE_NAMES
+    for k in range(1, 6):
+        assert make_path(ReferenceParams(curve=k)).kind == CURVE_NAMES[k]
+    line = make_path(ReferenceParams(curve=4, line_heading=0.6, line_speed=0.4, x_c=1.0, y_c=-1.0))
+    vx, vy = 0.4 * math.cos(0.6), 0.4 * math.sin(0.6)
+    assert line.sample(2.0) == pytest.approx((1.0 + 2 * vx, -1.0 + 2 * vy, vx, vy, 0, 0, 0, 0), rel=1e-14, abs=0)
+    assert line.heading(2.0) == pytest.approx((0.6, 0.0, 0.0), abs=1e-15)
+
+
+# --- path files: every refusal, whole (a user reads them) -------------------------------------
+
+HEADER_MSG = "the header {h!r} must name the columns x, y and optionally t (a timed path) or stop, each once"
+
+
+@pytest.mark.parametrize("text, line, message", [
+    ("# c\nx,z\n0,0\n", 2, ": " + HEADER_MSG.format(h="x,z")),             # an unknown column
+    ("# c\nx,y,z\n0,0,0\n", 2, ": " + HEADER_MSG.format(h="x,y,z")),       # known ones with an unknown one
+    ("# c\nx,y,y\n0,0,0\n", 2, ": " + HEADER_MSG.format(h="x,y,y")),       # a column twice
+    ("# c\nt,x\n0,0\n", 2, ": " + HEADER_MSG.format(h="t,x")),             # no y
+    ("# c\nt,x,y,stop\n0,0,0,0\n", 2, ": a timed path (t) has no stop column"),
+    ("# c\n1,2,3,4\n", 2, ": 4 columns without a header; give x,y or t,x,y, or a header row naming the columns"),
+    ("# c\nx,y\n0,0\n1,2,3\n", 4, ": 3 cells, expected 2 (x,y)"),
+    ("x,y,stop\n0,0,0\n1,0,2\n", 3, ", column 3 (stop): '2' must be 0 or 1"),
+    ("t,x,y\n0,0,0\n1,inf,0\n", 3, ", column 2 (x): 'inf' is not a finite number"),
+])
+def test_a_bad_path_file_is_refused_with_its_line_and_reason(tmp_path, text, line, message):
+    f = _csv(tmp_path, text)
+    with pytest.raises(PathError) as exc:
+        load_path_file(f, P)
+    assert str(exc.value) == f"{f}, line {line}{message}"
+
+
+def test_a_path_file_that_is_missing_a_folder_unreadable_or_empty_is_named(tmp_path):
+    from controller.paths.files import read_path_file
+    cases = {tmp_path / "none.csv": "not found", tmp_path: "is not a file",
+             _csv(tmp_path, "# only a comment\n\n , \n", "empty.csv"): "holds no samples"}
+    for f, what in cases.items():
+        with pytest.raises(PathError) as exc:
+            read_path_file(f)
+        assert str(exc.value) == f"path file {str(f)!r} {what}"
+    bad = tmp_path / "latin1.csv"
+    bad.write_bytes(b"x,y\n0,0\n1,\xe9\n")
+    with pytest.raises(PathError) as exc:
+        read_path_file(bad)
+    assert str(exc.value).startswith(f"path file {str(bad)!r} cannot be read: ") and "utf-8" in str(exc.value)
+
+
+def test_a_path_file_with_a_byte_order_mark_indented_comments_or_no_header_is_read(tmp_path):
+    from controller.paths.files import read_path_file
+    f = tmp_path / "bom.csv"
+    f.write_bytes("\ufeffx,y,stop\n   # an indented comment\n0,0,0\n2.5,0,1\n".encode("utf-8"))
+    assert read_path_file(f) == {"x": [0.0, 2.5], "y": [0.0, 0.0], "stop": [0.0, 1.0]}
+    assert read_path_file(_csv(tmp_path, "0,0,0\n1,2,0\n", "t.csv")) == {"t": [0.0, 1.0], "x": [0.0, 2.0],
+                                                                       "y": [0.0, 0.0]}
+    assert read_path_file(_csv(tmp_path, "0,1\n2,3\n", "xy.csv")) == {"x": [0.0, 2.0], "y": [1.0, 3.0]}
+
+
+def test_a_spin_rests_at_its_ends():
+    from controller.paths.base import Spin
+    sp = Spin(1.0, 2.0, 0.5, -0.5, 0.3, 1.2)
+    for t, th in ((0.0, 0.3), (1.0, 0.3), (3.0, 1.5), (9.0, 1.5)):
+        assert sp.at(t) == pytest.approx((0.5, -0.5, 0, 0, 0, 0, 0, 0, th, 0.0, 0.0), abs=1e-15)
+    # mid-turn: half the angle, the septic step's peak rate 35/16 dth / T
+    assert sp.at(2.0)[8:10] == pytest.approx((0.9, 35.0 / 16.0 * 1.2 / 2.0), rel=1e-12)
+
+
+def test_a_bad_reference_table_is_refused_whole():
+    known = ", ".join(TABLE_KEYS)
+    cases = [
+        ({"a_max": 1.0, "zzz": 2}, "[reference]: unknown key 'a_max' (did you mean a_t_max, a_n_max, v_max?), "
+                                   f"'zzz'; known: {known}"),
+        ({"curve": "circel"}, "[reference]: curve = 'circel' is unknown (did you mean circle?); use one of "
+                              "path, circle, trifolium, trifolium-printed, line, figure-eight"),
+        ({"curve": "trifolum"}, "[reference]: curve = 'trifolum' is unknown (did you mean trifolium, "
+                                "trifolium-printed?); use one of path, circle, trifolium, trifolium-printed, line, "
+                                "figure-eight"),
+        ({"curve": "qqq"}, "[reference]: curve = 'qqq' is unknown; use one of "
+                           "path, circle, trifolium, trifolium-printed, line, figure-eight"),
+        ({"file": 5}, "[reference]: file = 5 must be a file name"),
+        ({"file": ""}, "[reference]: file = '' must be a file name"),
+        ([["x", 1]], "[reference] must be a table, got list"),
+    ]
+    for table, message in cases:
+        with pytest.raises(PathError) as exc:
+            path_from_table(table)
+        assert str(exc.value) == message
+
+
+def test_a_bad_path_file_is_named_in_its_message(tmp_path):
+    timed = _csv(tmp_path, "t,x,y\n0,0,0\n1,1,0\n1,2,0\n", "timed.csv")
+    with pytest.raises(PathError) as exc:
+        load_path_file(timed, P)
+    assert str(exc.value).startswith(f"{timed}: sample 3: t = 1.0 s does not increase")
+    once = _csv(tmp_path, "x,y\n0,0\n", "one.csv")
+    with pytest.raises(PathError) as exc:
+        load_path_file(once, P)
+    assert str(exc.value) == f"{once}: a waypoint path needs at least 2 waypoints, got 1"
+
+
+def test_a_tables_file_is_relative_to_the_working_folder_by_default(tmp_path, monkeypatch):
+    (tmp_path / "r.csv").write_text("x,y\n0,0\n2,0\n")
+    monkeypatch.chdir(tmp_path)
+    assert path_from_table({"file": "r.csv"}).sample(1e3)[:2] == pytest.approx((2.0, 0.0), abs=1e-12)
+
+
+# --- timed paths: derivatives, heading over several turns, rest at the ends, the limits checked
+
+LOOSE = ReferenceParams(curve=0, v_max=10.0, a_t_max=10.0, a_n_max=10.0, j_max=50.0, kappa_max=50.0,
+                        omega_max=10.0, alpha_max=50.0)
+
+
+def _spiral_samples(turns=2.5, T=30.0, n=121, R=2.0):
+    """Samples every T/(n-1) s of a circle of radius R run ``turns`` times, smoothly started and stopped."""
+    ts = [T * k / (n - 1) for k in range(n)]
+    ang = [2.0 * math.pi * turns * (3 * (t / T) ** 2 - 2 * (t / T) ** 3) for t in ts]
+    return ts, [[R * math.cos(a), R * math.sin(a)] for a in ang]
+
+
+def test_a_timed_path_over_two_and_a_half_turns_has_consistent_derivatives_and_an_unwrapped_heading():
+    ts, pts = _spiral_samples()
+    path = timed_path(ts, pts, LOOSE)
+    dt = 1e-4
+    prev = None
+    for t in [0.37 + 0.61 * k for k in range(48)]:
+        a, b, s = path.sample_full(t - dt), path.sample_full(t + dt), path.sample_full(t)
+        for i, j in ((0, 2), (1, 3), (2, 4), (3, 5), (4, 6), (5, 7), (8, 9), (9, 10)):
+            # 1e-3: the spline is C3, its fourth derivative jumps at the knots (every 0.25 s)
+            assert (b[i] - a[i]) / (2 * dt) == pytest.approx(s[j], rel=1e-3, abs=1e-4), (t, i)
+        if prev is not None:
+            assert abs(s[8] - prev) < 1.0          # never a 2 pi jump
+        prev = s[8]
+    # the heading turns with the tangent: 2.5 turns from pi/2
+    assert path.heading(29.9)[0] == pytest.approx(math.pi / 2 + 5.0 * math.pi, abs=0.05)
+
+
+def test_a_timed_path_starts_and_ends_at_rest_on_its_first_and_last_sample():
+    ts, pts = _spiral_samples(turns=0.4, T=10.0, n=21)
+    path = timed_path(ts, pts, LOOSE)
+    for t, pt in ((1e-9, pts[0]), (10.0 - 1e-9, pts[-1])):
+        s = path.sample_full(t)
+        assert s[:2] == pytest.approx(pt, abs=1e-9)
+        assert max(abs(v) for v in s[2:8]) < 1e-5      # speed, acceleration, jerk -> 0 at the ends
+
+
+@pytest.mark.parametrize("what, limit, build", [
+    ("tangential acceleration", "a_t_max", lambda: _line45()),
+    ("lateral acceleration", "a_n_max", lambda: _spiral_samples(turns=0.5, T=12.0, n=41)),
+])
+def test_a_timed_path_is_refused_just_beyond_its_peak_and_accepted_just_below(what, limit, build):
+    ts, pts = build()
+    path = timed_path(ts, pts, LOOSE)
+    peak = 0.0
+    for k in range(1, 4000):
+        s = path.sample_full(ts[-1] * k / 4000)
+        v = math.hypot(s[2], s[3])
+        if v > 1e-6:
+            a_t = (s[2] * s[4] + s[3] * s[5]) / v
+            a_n = abs(s[2] * s[5] - s[3] * s[4]) / v
+            peak = max(peak, abs(a_t) if limit == "a_t_max" else a_n)
+    assert peak > 0.05
+    timed_path(ts, pts, LOOSE.replace(**{limit: 1.02 * peak}))
+    with pytest.raises(PathError, match=f"exceeds the {what} limit at t = "):
+        timed_path(ts, pts, LOOSE.replace(**{limit: 0.98 * peak}))
+
+
+def _line45(T=10.0, n=41):
+    """Samples of a rest-to-rest run of 3 m along the diagonal (cubic timing)."""
+    ts = [T * k / (n - 1) for k in range(n)]
+    s = [3.0 * (3 * (t / T) ** 2 - 2 * (t / T) ** 3) for t in ts]
+    return ts, [[v / math.sqrt(2.0), v / math.sqrt(2.0)] for v in s]
