@@ -305,17 +305,18 @@ def test_reference_inputs_are_the_position_eight_or_all_eleven_with_the_heading(
     assert type(reference_inputs(ControllerParams(), list(values))) is tuple
 
 
-def test_plant_step_of_the_class_is_the_lab_step_and_equals_the_ideal_one_when_all_is_off():
-    """Plant.step (what an instance's step replaces) runs _step_lab; with the lab off it gives
-    the floats of _step_ideal, which the instance uses then."""
+def test_plant_step_takes_the_lab_path_only_when_a_lab_effect_is_on_and_both_give_the_same_floats():
+    """Plant.step runs its own short path when the lab is off (``ideal``) and _step_lab
+    otherwise; with the lab off both give the same floats."""
     a, b = Plant(PlantParams()), Plant(PlantParams())
-    assert a.step == a._step_ideal
+    assert a.ideal
     for k in range(5):
-        Plant.step(a, k * 1e-3, 1e-3, 1.0, -0.5)
-        b.step(k * 1e-3, 1e-3, 1.0, -0.5)
+        a.step(k * 1e-3, 1e-3, 1.0, -0.5)
+        b._step_lab(k * 1e-3, 1e-3, 1.0, -0.5)
     assert a.state == b.state and a.outputs() == b.outputs() and a.tau == b.tau
     lab = PlantParams(tau_limit=0.5)
     c, d = Plant(lab), Plant(lab)
-    Plant.step(c, 0.0, 1e-3, 1.0, -0.8)
+    assert not c.ideal
+    c.step(0.0, 1e-3, 1.0, -0.8)
     d._step_lab(0.0, 1e-3, 1.0, -0.8)
     assert c.state == d.state and c.tau == (0.5, -0.5)

@@ -13,7 +13,7 @@ import pytest
 
 from controller import reference as cref
 from controller.paths import (TABLE_KEYS, PathError, ReferenceParams, load_path_file, make_path, path_from_table,
-                              timed_path, waypoint_path)
+                              timed_path)
 from controller.paths.waypoints import _Leg
 
 P = ReferenceParams(curve=0)
