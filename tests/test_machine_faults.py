@@ -285,7 +285,7 @@ def test_case_timeout_must_be_positive(tmp_path, capsys):
 def test_run_py_timeout_kills_a_hung_run_and_keeps_a_valid_recording(hanging, run_py, tmp_path):
     out = tmp_path / "out"
     proc = run_py("--scenario", "paper-circle", "--stop-time", "2", "--set", "plant.m_G=12",
-                  "--timeout", "8", "--fmu-dir", hanging, "--out", out)   # 8 s: FMU loading counts, on a loaded machine too
+                  "--timeout", "12", "--fmu-dir", hanging, "--out", out)   # 12 s: FMU loading counts (8 s was too short at load 13)
     assert proc.returncode == 1 and "Traceback" not in proc.stderr, proc.stderr
     rows = {r["controller"]: r for r in json.loads((out / "metrics.json").read_text())}
     assert set(rows) == {"asmc", "dosm"}
