@@ -10,9 +10,11 @@ from pathlib import Path
 from fmu_src import native
 
 _ROOT = Path(__file__).resolve().parent.parent
-if os.environ.get(native.PURE_ENV, "") == "pure":
-    MODELS = f"pure Python source ({native.PURE_ENV}=pure)"
+_FOLDER = Path(os.environ.get("WMR_COMPILED") or _ROOT / "build" / "compiled")
+_PURE = os.environ.get(native.PURE_ENV, "") == "pure"
+if _PURE:
+    _USED, MODELS = False, f"pure Python source ({native.PURE_ENV}=pure)"
 else:
-    MODELS = native.enable(os.environ.get("WMR_COMPILED") or _ROOT / "build" / "compiled", _ROOT)[1]
-MODELS_NOTE = MODELS if MODELS.startswith("pure") and "(" + native.PURE_ENV not in MODELS \
-    and "no compiled models in" not in MODELS else None
+    _USED, MODELS = native.enable(_FOLDER, _ROOT)
+# worth a line on every run: compiled models are there but the source runs
+MODELS_NOTE = MODELS if not (_USED or _PURE) and (_FOLDER / native.MANIFEST).is_file() else None
