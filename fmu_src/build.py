@@ -287,7 +287,7 @@ def _add_bytecode(fmu: Path) -> None:
 
 # .pyc bytes by (path in the FMU, source digest): every FMU of a build bundles the same
 # package under the same name, so its modules compile once per build, not once per FMU
-# (a checked-hash .pyc holds no time stamp: the bytes are what compiling again gives)
+# (a checked-hash .pyc holds no time stamp and is checked against its source's hash)
 _PYC: dict = {}
 
 
@@ -358,8 +358,12 @@ def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2, compiled: bo
 def fmus_up_to_date(out_dir: Optional[Path] = None, fmi: int = 2) -> bool:
     out_dir = Path(out_dir) if out_dir is not None else default_out(fmi)
     hf = out_dir / HASH_FILE
-    # FMUs of a --compiled build of the same sources are up to date too
-    if not hf.exists() or hf.read_text().strip() not in (source_hash(fmi), _compiled_hash(fmi)):
+    if not hf.exists():
+        return False
+    # FMUs of a --compiled build of the same sources are up to date too; its hash (which
+    # hashes every source again and imports mypyc) only when the pure one does not match
+    built = hf.read_text().strip()
+    if built != source_hash(fmi) and built != _compiled_hash(fmi):
         return False
     return all((out_dir / f"{n}.fmu").is_file() for n in model_ids())
 
