@@ -158,3 +158,25 @@ def test_no_circles():
 def test_no_module_of_cosim_is_over_400_lines(path):
     n = len(path.read_text().splitlines())
     assert n <= MAX_LINES, f"{path.relative_to(ROOT)} has {n} lines: split it by concern"
+
+
+# a case process (cosim/sweeps/casechild.py) starts for every case of a study, and a study with
+# --workers 1 never touches dask: neither may pay for dask's import (0.7 s of CPU) or pyarrow's
+_HEAVY_IMPORTS = """
+import sys, importlib
+importlib.import_module(sys.argv[1])
+print(" ".join(m for m in ("dask", "distributed", "pyarrow") if m in sys.modules))
+"""
+
+
+@pytest.mark.parametrize("module, allowed", [
+    ("cosim.sweeps.casechild", ""),
+    ("cosim.sweeps.driver", "pyarrow"),        # it writes the parquet files
+])
+def test_the_case_process_and_the_driver_import_no_dask(module, allowed):
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-c", _HEAVY_IMPORTS, module], capture_output=True, text=True,
+                          cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == allowed.split()

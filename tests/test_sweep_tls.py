@@ -153,7 +153,8 @@ def test_the_warning_comes_before_the_connection(tmp_path, spec, monkeypatch, ca
         seen.append((address, security))
         raise UsageError(f"--scheduler {address}: cannot connect (test)")
 
-    monkeypatch.setattr(driver, "connect", refuse)
+    from cosim.sweeps import cluster
+    monkeypatch.setattr(cluster, "connect", refuse)
     monkeypatch.setattr(driver, "study_fmus", _no_fmus)
     code = sweep.main(["--spec", str(spec), "--out", str(tmp_path / "o"), "--scheduler", "tcp://10.9.8.7:8786",
                         "--no-progress"])

@@ -12,6 +12,11 @@ from cosim import scenarios as scn
 from cosim.engine.checks import UsageError
 from plant.wmr import PlantParams
 
+# the columns every result row starts with (results.py writes them, worker.py fills them):
+# here, not in results.py, so that a case process does not import pyarrow
+BASE_COLUMNS = ("case", "point", "sample", "controller", "seed")
+RESULT_COLUMNS = ("status", "error", "steps", "simulated_s", "wall_s", "worker")
+
 if TYPE_CHECKING:
     from cosim.sweeps.study import Study
 

@@ -26,16 +26,14 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Dict, List, Optional, Sequence, Tuple
 
-from distributed import Client
 from tqdm import tqdm
 
 from cosim.engine.checks import (UsageError, check_fmu_dir, check_out_dir, default_fmu_dir, interrupted_exit_code,
                        usage_error)
 from cosim.engine.runner import install_signal_handlers, stop_requested, stop_signal
-from cosim.sweeps.engines import (batch_size, cluster_workers, connect, run_dask, run_inprocess,
-                                  start_local_cluster)
+from cosim.sweeps.engines import batch_size, run_inprocess
 from cosim.record.safe_io import WriteError, write_atomic
 from cosim.engine.metrics import METRIC_KEYS
 from cosim.sweeps.results import (PARTS_DIR, RESULTS_FILE, STUDY_FILE, PartWriter, collect_parts, read_statuses,
@@ -43,6 +41,9 @@ from cosim.sweeps.results import (PARTS_DIR, RESULTS_FILE, STUDY_FILE, PartWrite
 from cosim.sweeps.security import add_tls_options, scheduler_security, warn_if_exposed
 from cosim.sweeps.study import DEFAULT_CASE_TIMEOUT_S, Study, load_study
 from cosim.sweeps.summary import format_summary, summarize
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -127,7 +128,10 @@ def _prepare(args: argparse.Namespace) -> _Plan:
             what = "the FMUs" if old.get("fmus") != info["fmus"] else "the study (its cases)"
             raise UsageError(f"{out} holds another study than {args.spec}: {what} changed since it "
                              f"started. Start it afresh in another --out")
-    client = connect(args.scheduler, security=security) if args.scheduler else None   # before anything is written
+    client = None
+    if args.scheduler:   # before anything is written
+        from cosim.sweeps.cluster import connect
+        client = connect(args.scheduler, security=security)
     return _Plan(args, study, out, fmus, info, n_workers, bool(args.scheduler) or n_workers > 1, client)
 
 
@@ -165,6 +169,8 @@ def _run_cases(plan: _Plan, todo: List[dict], writer: PartWriter, done: Dict[int
     study, args = plan.study, plan.args
     client, cluster, n_workers = plan.client, None, plan.n_workers
     t0 = time.perf_counter()
+    if plan.use_dask:
+        from cosim.sweeps.cluster import cluster_workers, run_dask, start_local_cluster
     try:
         if plan.use_dask and todo and client is not None:
             workers = cluster_workers(client)

@@ -22,8 +22,6 @@ from cosim.engine.checks import UsageError
 from cosim.engine.metrics import METRIC_KEYS
 from cosim.record.safe_io import write_atomic
 
-BASE_COLUMNS = ("case", "point", "sample", "controller", "seed")
-RESULT_COLUMNS = ("status", "error", "steps", "simulated_s", "wall_s", "worker")
 STUDY_FILE, RESULTS_FILE, PARTS_DIR = "study.json", "results.parquet", "parts"
 
 

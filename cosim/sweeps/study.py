@@ -57,8 +57,7 @@ from cosim.engine.checks import UsageError, check_controller_period, check_contr
 from cosim.engine.reference import needs_generator
 from cosim.engine.schedule import ORDERS
 from cosim.engine.metrics import METRIC_KEYS
-from cosim.sweeps.cases import expand
-from cosim.sweeps.results import BASE_COLUMNS, RESULT_COLUMNS
+from cosim.sweeps.cases import BASE_COLUMNS, RESULT_COLUMNS, expand
 
 TABLES = scn.TABLES
 DISTRIBUTIONS = {

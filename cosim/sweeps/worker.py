@@ -1,5 +1,6 @@
 """One case in a worker process: the study's FMU files there, the Masters kept between
-cases, the dask plugin that ships the FMUs, and the result row of a case.
+cases, and the result row of a case.  No dask here: a case process imports this module
+(the plugin that ships the FMUs to dask workers is in cluster.py).
 
 A case runs through cosim.engine.runner.run_one, the code path of run.py, on this thread's kept
 Masters: the first case of a controller loads its FMUs, every further case resets them
@@ -13,7 +14,6 @@ import atexit
 import hashlib
 import os
 import shutil
-import signal
 import socket
 import tempfile
 import threading
@@ -21,12 +21,10 @@ import time
 from pathlib import Path
 from typing import Callable, Dict, List, Optional
 
-from distributed import WorkerPlugin
-
 from cosim.engine.metrics import METRIC_KEYS
 from cosim.engine.runner import RunResult, run_one
 from cosim.scenarios import Scenario
-from cosim.sweeps.results import BASE_COLUMNS
+from cosim.sweeps.cases import BASE_COLUMNS
 from cosim.sweeps.study import DEFAULT_CASE_TIMEOUT_S
 from cosim.engine.system import fmu_file
 
@@ -97,33 +95,6 @@ def close_all() -> None:
 
 
 atexit.register(close_all)
-
-
-class ShipFmus(WorkerPlugin):
-    """Dask worker plugin: puts the study's FMU files on every worker, restarted ones too.
-
-    So workers need no shared file system, only this project installed.  Workers of the
-    embedded cluster (``embedded``) also ignore SIGINT: a Ctrl-C in the terminal reaches
-    the whole process group, and the client, not each worker, winds the study down.
-    """
-
-    def __init__(self, fmus: dict, embedded: bool = False):
-        self.name = fmu_set_name(fmus)
-        self.files = read_fmus(fmus)
-        self.embedded = embedded
-
-    def setup(self, worker=None):
-        if self.embedded and threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-        stage_fmus(self.name, self.files)
-
-    def teardown(self, worker=None):
-        # the study is over (plugin unregistered) or the worker closes: on the embedded
-        # cluster, which runs only this study, free the FMUs and remove the extracted and
-        # shipped files (a killed worker leaves its files in the temporary folder). On a
-        # shared cluster another study may be using the same kept Masters right now.
-        if self.embedded:
-            close_all()
 
 
 def worker_id() -> str:
