@@ -5,7 +5,7 @@
 For each mutant of the last run in ``mutants/`` that survived or had no test (``--only``: whose
 name starts with this), run the given tests with that mutant active, as a mutmut worker runs
 them (``MUTANT_UNDER_TEST``, ``pytest -x``, inside ``mutants/``), and print ``killed`` or
-``SURVIVED``.  The tests are copied to ``mutants/vtests/`` first, so that they are today's
+``SURVIVED``.  The tests are copied to ``mutants/vtests-PID/`` first, so that they are today's
 while the mutated code is the run's.  One process for all mutants: cheap where a new mutmut run
 would rerun every verdict of the functions the changed test files reach.  A check, not a
 score: the score is mutmut's (tools/mutation.py); docs/testing.md says how session 3 used this.
@@ -27,10 +27,10 @@ MUTANTS = ROOT / "mutants"
 OPEN = {0: "survived", 33: "no tests"}     # mutmut's exit codes of the mutants not killed
 
 
-def open_mutants(prefix: str = ""):
+def open_mutants(prefix: str = "", mutants: Path = MUTANTS):
     """Names of the mutants of the last run that survived or had no test, sorted."""
     out = []
-    for meta in sorted(MUTANTS.rglob("*.py.meta")):
+    for meta in sorted(mutants.rglob("*.py.meta")):
         codes = json.loads(meta.read_text()).get("exit_code_by_key", {})
         out += [n for n, c in codes.items() if c in OPEN and n.startswith(prefix)]
     return sorted(out)
@@ -40,22 +40,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("tests", nargs="+", help="pytest node ids or files under tests/")
     ap.add_argument("--only", default="", help="check only the mutants whose name starts with this")
+    ap.add_argument("--mutants", type=Path, default=MUTANTS,
+                    help="the mutmut run's folder (default: mutants/ of this checkout); the tests are "
+                         "still this checkout's, so a run in another worktree can be checked")
     args = ap.parse_args(argv)
-    if not MUTANTS.is_dir():
-        print("no mutants/: run tools/mutation.py first", file=sys.stderr)
+    mutants = args.mutants.resolve()
+    if not mutants.is_dir():
+        print(f"no {mutants}: run tools/mutation.py first", file=sys.stderr)
         return 2
-    vtests = MUTANTS / "vtests"
+    # one folder per checker, so that several can check against the same run at once
+    vtests = mutants / f"vtests-{os.getpid()}"
     shutil.rmtree(vtests, ignore_errors=True)
     shutil.copytree(ROOT / "tests", vtests, ignore=shutil.ignore_patterns("__pycache__"))
-    tests = [str(Path("vtests") / Path(t).relative_to("tests")) if t.startswith("tests") else t
+    tests = [str(Path(vtests.name) / Path(t).relative_to("tests")) if t.startswith("tests") else t
              for t in args.tests]
-    os.chdir(MUTANTS)
-    sys.path.insert(0, str(MUTANTS))           # the mutated plant/, controller/, cosim/ first
+    os.chdir(mutants)
+    sys.path.insert(0, str(mutants))           # the mutated plant/, controller/, cosim/ first
     import pytest
     from mutmut.mutation.trampoline import set_mutant_under_test
     base = ["-x", "-q", "-p", "no:cacheprovider", "-p", "no:randomly", "-m", "not slow", "--tb=no"]
     survived = 0
-    for name in open_mutants(args.only):
+    for name in open_mutants(args.only, mutants):
         set_mutant_under_test(name)
         with contextlib.redirect_stdout(io.StringIO()):
             try:
@@ -65,6 +70,7 @@ def main(argv=None) -> int:
         survived += rc == 0
         print(("killed  " if rc else "SURVIVED"), name, flush=True)
     set_mutant_under_test("")
+    shutil.rmtree(vtests, ignore_errors=True)
     return 1 if survived else 0
 
 
