@@ -260,7 +260,6 @@ def _add_bytecode(fmu: Path) -> None:
     .pyc is used only while its source hashes the same; another Python version ignores it
     (the magic number differs) and compiles the source, as before.
     """
-    import importlib.util
     import py_compile
     tmp = fmu.with_suffix(".tmp")
     with tempfile.TemporaryDirectory(prefix="wmr_pyc_") as work, zipfile.ZipFile(fmu) as zin, \
@@ -272,7 +271,9 @@ def _add_bytecode(fmu: Path) -> None:
             if not (name.startswith("resources/") and name.endswith(".py")):
                 continue
             src = Path(work) / name
-            pyc = Path(importlib.util.cache_from_source(str(src)))
+            # where an importer looks beside the source: not importlib.util.cache_from_source,
+            # which answers under PYTHONPYCACHEPREFIX when that is set
+            pyc = src.parent / "__pycache__" / f"{src.stem}.{sys.implementation.cache_tag}.pyc"
             key = (name, hashlib.sha256(data).digest())
             if key not in _PYC:
                 src.parent.mkdir(parents=True, exist_ok=True)

@@ -795,3 +795,23 @@ def test_master_reports_the_fmu_that_failed(fmu_files):
             m.initialize()
         assert any("trajectory = 9" in msg for msg in m.units["ctrl"].logger.messages)
     assert err.value.instance == "ctrl", str(err.value)
+
+
+def test_bytecode_goes_beside_the_bundled_source_under_a_pycache_prefix(tmp_path, monkeypatch):
+    """PYTHONPYCACHEPREFIX (sys.pycache_prefix) moves a Python's own .pyc elsewhere; an FMU's
+    bundled bytecode must still sit in resources/.../__pycache__/, where its importer looks."""
+    from fmu_src import build
+    monkeypatch.setattr(sys, "pycache_prefix", str(tmp_path / "prefix"))
+    fmu = tmp_path / "x.fmu"
+    source = b"X = 6 * 7\n"
+    with zipfile.ZipFile(fmu, "w") as zf:
+        zf.writestr("resources/pkg/mod.py", source)
+        zf.writestr("modelDescription.xml", b"<fmiModelDescription/>")
+    build._add_bytecode(fmu)
+    tag = sys.implementation.cache_tag
+    with zipfile.ZipFile(fmu) as zf:
+        names = set(zf.namelist())
+        pyc = zf.read(f"resources/pkg/__pycache__/mod.{tag}.pyc")
+    assert names == {"resources/pkg/mod.py", "modelDescription.xml", f"resources/pkg/__pycache__/mod.{tag}.pyc"}
+    assert pyc[8:16] == importlib.util.source_hash(source)
+    assert not list((tmp_path / "prefix").rglob("mod.*.pyc"))
