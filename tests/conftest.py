@@ -71,6 +71,28 @@ def _start_build(config) -> None:
         (root / "started").write_text(str(config._wmr_build.pid))
 
 
+def pytest_xdist_auto_num_workers(config) -> int:
+    """``-n auto``: one worker more than this process may use cores.  A fifth of the suite's
+    test time is spent waiting, not computing (a study's case timeouts, a hung run's
+    watchdog, a browser loading the viewer): a third worker keeps both cores busy meanwhile."""
+    return len(os.sched_getaffinity(0)) + 1
+
+
+@pytest.hookimpl(trylast=True)      # after the tmpdir plugin has made the run's temporary folder
+def pytest_configure(config):
+    """Where PYTHONDONTWRITEBYTECODE is set, every Python the tests start (some 260: run.py,
+    sweep.py, case processes, FMU children) compiles the project afresh, 0.1 s each: they
+    write their bytecode to the run's temporary folder instead (PYTHONPYCACHEPREFIX), so
+    nothing is written beside the sources.  This process and the workers keep the setting:
+    they import everything at once, so a prefix would only have them compile site-packages."""
+    if not os.environ.get("PYTHONDONTWRITEBYTECODE") or os.environ.get("PYTHONPYCACHEPREFIX"):
+        return
+    if getattr(config.option, "dist", "no") != "no" and not hasattr(config, "workerinput"):
+        return     # the xdist controller: the workers it starts keep the setting, and set this
+    os.environ.pop("PYTHONDONTWRITEBYTECODE")
+    os.environ["PYTHONPYCACHEPREFIX"] = str(_build_root(config).parent / "pycache")
+
+
 def pytest_sessionfinish(session, exitstatus):
     proc = getattr(session.config, "_wmr_build", None)
     if proc is None or proc.poll() is not None:
@@ -140,6 +162,8 @@ def pytest_collection_modifyitems(config, items):
 
 
 def pytest_collection_finish(session):
-    # after -m, -k and --deselect: a run of unit tests alone builds nothing
+    # after -m, -k and --deselect: a run of unit tests alone builds nothing, a listing neither
+    if session.config.option.collectonly:
+        return
     if any("built" in item.fixturenames for item in session.items):
         _start_build(session.config)
