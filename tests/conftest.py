@@ -78,21 +78,6 @@ def pytest_xdist_auto_num_workers(config) -> int:
     return len(os.sched_getaffinity(0)) + 1
 
 
-@pytest.hookimpl(trylast=True)      # after the tmpdir plugin has made the run's temporary folder
-def pytest_configure(config):
-    """Where PYTHONDONTWRITEBYTECODE is set, every Python the tests start (some 260: run.py,
-    sweep.py, case processes, FMU children) compiles the project afresh, 0.1 s each: they
-    write their bytecode to the run's temporary folder instead (PYTHONPYCACHEPREFIX), so
-    nothing is written beside the sources.  This process and the workers keep the setting:
-    they import everything at once, so a prefix would only have them compile site-packages."""
-    if not os.environ.get("PYTHONDONTWRITEBYTECODE") or os.environ.get("PYTHONPYCACHEPREFIX"):
-        return
-    if getattr(config.option, "dist", "no") != "no" and not hasattr(config, "workerinput"):
-        return     # the xdist controller: the workers it starts keep the setting, and set this
-    os.environ.pop("PYTHONDONTWRITEBYTECODE")
-    os.environ["PYTHONPYCACHEPREFIX"] = str(_build_root(config).parent / "pycache")
-
-
 def pytest_sessionfinish(session, exitstatus):
     proc = getattr(session.config, "_wmr_build", None)
     if proc is None or proc.poll() is not None:
