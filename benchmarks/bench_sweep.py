@@ -7,7 +7,8 @@ Every variant runs the same cases (paper-circle, ASMC and DOSM alternating, plan
 drawn in +-30 %) through the sweep's own engines: in this process (``--workers 1``), and
 an embedded LocalCluster of 1 and 2 worker processes.  The cluster's start-up is timed
 apart; the rate counts from the first task to the last result, so it includes each
-worker's first FMU load.  A second block runs short cases to show what batching buys:
+worker's first FMU load.  First, the start-up of a case process (spawn to ready), the
+fixed cost a worker thread pays once for its cases' timeouts.  A second block runs short cases to show what batching buys:
 one case per task against the default batches.  Variants are interleaved over --repeats
 rounds (a, b, c, a, b, c, ...) so that other load on the machine hits them alike; the
 table gives the median and the best rate.  Not a test: figures depend on the machine.
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import tempfile
 import time
@@ -75,6 +77,24 @@ def measure(st, fmus, workers: int, batch):
     return t1 - t0, t2 - t1, len(rows), bsize
 
 
+def case_process_startup(repeats: int):
+    """(wall s, CPU s) medians from starting a case process (cosim/sweeps/caseproc.py, one per
+    worker thread, reused for every case) to its "ready": the child's imports."""
+    from cosim.sweeps.caseproc import CaseProcess
+    walls, cpus = [], []
+    for _ in range(repeats):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        cp = CaseProcess()
+        cp.spawn()
+        assert cp._reply(300.0) == "ready"
+        walls.append(time.perf_counter() - t0)
+        cp.stop()                    # waits for the child, so its CPU time is counted
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+    return statistics.median(walls), statistics.median(cpus)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=24, help="cases per variant (default 24)")
@@ -88,6 +108,9 @@ def main() -> int:
     args = ap.parse_args()
     fmus = sweeps.study_fmus(args.fmu_dir, registry.names())
     print(f"{os.cpu_count()} cores; load average before: {os.getloadavg()[0]:.2f}")
+    wall, cpu = case_process_startup(max(3, args.repeats))
+    print(f"case process start-up (spawn to ready, once per worker thread): {wall:.2f} s wall, "
+          f"{cpu:.2f} s CPU (median of {max(3, args.repeats)})")
     with tempfile.TemporaryDirectory() as tmp:
         blocks = [(args.stop_time, [("in-process (--workers 1)", 0, None),
                                     ("LocalCluster, 1 worker", 1, None),
