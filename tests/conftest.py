@@ -71,10 +71,13 @@ def _start_build(config) -> None:
         (root / "started").write_text(str(config._wmr_build.pid))
 
 
-def pytest_xdist_auto_num_workers(config) -> int:
-    """``-n auto``: one worker more than this process may use cores.  A fifth of the suite's
-    test time is spent waiting, not computing (a study's case timeouts, a hung run's
-    watchdog, a browser loading the viewer): a third worker keeps both cores busy meanwhile."""
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker more than the cores this process may use (unless
+    PYTEST_XDIST_AUTO_NUM_WORKERS says otherwise).  A fifth of the suite's test time is spent
+    waiting, not computing (a study's case timeouts, a hung run's watchdog, a browser loading
+    the viewer): a third worker on two cores keeps both busy meanwhile."""
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None                  # xdist's own hook reads it
     return len(os.sched_getaffinity(0)) + 1
 
 
