@@ -483,3 +483,211 @@ def _line45(T=10.0, n=41):
     ts = [T * k / (n - 1) for k in range(n)]
     s = [3.0 * (3 * (t / T) ** 2 - 2 * (t / T) ** 3) for t in ts]
     return ts, [[v / math.sqrt(2.0), v / math.sqrt(2.0)] for v in s]
+
+
+# --- timed paths by hand: two samples make the septic step; every refusal's whole message ------
+# _check_limits samples each interval at 24 points plus its end: t_k = t_i + (t_{i+1} - t_i) k / 24.
+
+MSG_LIMIT = ("the timed path exceeds the {what} limit at t = {t} s: {val} {unit} > {lim} {unit}. "
+             "Slow the timing down, smooth the samples or raise the limit")
+
+
+def _septic(tau):
+    """sigma and its three derivatives (Biagiotti and Melchiorri sec. 2.1.9), written out here."""
+    return (35 * tau ** 4 - 84 * tau ** 5 + 70 * tau ** 6 - 20 * tau ** 7, 140 * tau ** 3 * (1 - tau) ** 3,
+            420 * tau ** 2 * (1 - tau) ** 2 * (1 - 2 * tau),
+            840 * tau - 5040 * tau ** 2 + 8400 * tau ** 3 - 4200 * tau ** 4)
+
+
+def test_a_two_sample_timed_path_is_the_septic_rest_to_rest_step():
+    # two samples: the geometry is the chord (unit tangent (0.6, 0.8)) and the timing, at rest at
+    # both ends, the septic u(t) = L sigma(t / T) with L = 5 m, T = 5 s
+    path = timed_path([0.0, 5.0], [[0.0, 0.0], [3.0, 4.0]], LOOSE)
+    for t in (0.4, 1.25, 2.5, 3.3, 4.9):
+        s0, s1, s2, s3 = _septic(t / 5.0)
+        want = [3.0 * s0, 4.0 * s0, 0.6 * s1, 0.8 * s1, 0.6 * 0.2 * s2, 0.8 * 0.2 * s2,
+                0.6 * 0.04 * s3, 0.8 * 0.04 * s3, math.atan2(4.0, 3.0), 0.0, 0.0]
+        assert path.sample_full(t) == pytest.approx(want, rel=1e-12, abs=1e-12), t
+    assert math.hypot(*path.sample(2.5)[2:4]) == pytest.approx(35.0 / 16.0, rel=1e-12)   # the peak speed
+
+
+@pytest.mark.parametrize("what, limit, lim, t, val, unit", [
+    # the first grid time past the limit, by hand: speed 140 tau^3 (1-tau)^3 > 2 first at k = 10
+    # (2.0102); |tangential| 0.2 * 420 tau^2 (1-tau)^2 (1-2 tau) > 1.4 first at k = 6 (1.4766);
+    # jerk 0.04 (840 tau - 5040 tau^2 + 8400 tau^3 - 4200 tau^4) > 1.5 first at k = 2 (1.5863)
+    ("speed", "v_max", 2.0, "2.083", "2.01", "m/s"),
+    ("tangential acceleration", "a_t_max", 1.4, "1.25", "1.477", "m/s2"),
+    ("jerk", "j_max", 1.5, "0.4167", "1.586", "m/s3"),
+])
+def test_a_two_sample_timed_path_is_refused_at_the_first_grid_time_past_a_limit(what, limit, lim, t, val, unit):
+    with pytest.raises(PathError) as exc:
+        timed_path([0.0, 5.0], [[0.0, 0.0], [3.0, 4.0]], LOOSE.replace(**{limit: lim}))
+    assert str(exc.value) == MSG_LIMIT.format(what=what, t=t, val=val, unit=unit, lim=repr(lim))
+    with pytest.raises(PathError) as exc:
+        timed_path([0.0, 5.0], [[0.0, 0.0], [3.0, 4.0]], LOOSE.replace(**{limit: lim}), where="r.csv")
+    assert str(exc.value) == "r.csv: " + MSG_LIMIT.format(what=what, t=t, val=val, unit=unit, lim=repr(lim))
+
+
+def test_a_limit_is_held_with_its_tolerance_of_1e_9():
+    # the peak speed of the two-sample path lies on the grid (k = 12, tau = 1/2); its own value as
+    # the limit passes, and so does a limit whose (1 + 1e-9) multiple is the peak to the last bit
+    ts, pts = [0.0, 5.0], [[0.0, 0.0], [3.0, 4.0]]
+    peak = math.hypot(*timed_path(ts, pts, LOOSE).sample(2.5)[2:4])
+    timed_path(ts, pts, LOOSE.replace(v_max=peak))
+    lim = peak / (1.0 + 1e-9)
+    while lim * (1.0 + 1e-9) < peak:
+        lim = math.nextafter(lim, math.inf)
+    while lim * (1.0 + 1e-9) > peak:
+        lim = math.nextafter(lim, 0.0)
+    assert lim * (1.0 + 1e-9) == peak
+    timed_path(ts, pts, LOOSE.replace(v_max=lim))
+    with pytest.raises(PathError, match="exceeds the speed limit at t = 2.5 s"):
+        timed_path(ts, pts, LOOSE.replace(v_max=math.nextafter(lim, 0.0) / (1.0 + 1e-9)))
+
+
+def _quantities(seg, t):
+    """The seven checked quantities at t, each taken from the path's own samples by its definition."""
+    r = seg.at(t)
+    u = seg.time.at(t)[0]
+    x, y = seg.gx.at(u), seg.gy.at(u)
+    v = math.hypot(r[2], r[3])
+    return {"speed": v,
+            "tangential acceleration": abs(r[2] * r[4] + r[3] * r[5]) / v if v > 1e-12 else 0.0,
+            "lateral acceleration": abs(r[2] * r[5] - r[3] * r[4]) / v if v > 1e-12 else 0.0,
+            "jerk": math.hypot(r[6], r[7]),
+            # the geometry's curvature |r_u x r_uu| / |r_u|^3, defined where the timing rests too
+            "curvature": abs(x[1] * y[2] - y[1] * x[2]) / math.hypot(x[1], y[1]) ** 3,
+            "heading rate": abs(r[9]), "heading acceleration": abs(r[10])}
+
+
+def _grid(ts):
+    return [ts[i] + (ts[i + 1] - ts[i]) * k / 24.0 for i in range(len(ts) - 1) for k in range(25)]
+
+
+@pytest.mark.parametrize("what, limit, unit", [
+    ("lateral acceleration", "a_n_max", "m/s2"), ("curvature", "kappa_max", "1/m"),
+    ("heading rate", "omega_max", "rad/s"), ("heading acceleration", "alpha_max", "rad/s2"),
+    ("tangential acceleration", "a_t_max", "m/s2"),
+])
+def test_a_curved_timed_path_is_refused_at_the_first_grid_time_past_each_limit(what, limit, unit):
+    ts, pts = _spiral_samples(turns=0.5, T=12.0, n=9)
+    seg = timed_path(ts, pts, LOOSE).segments[0]
+    peak = max(_quantities(seg, t)[what] for t in _grid(ts))
+    assert peak > 0.05
+    timed_path(ts, pts, LOOSE.replace(**{limit: 1.02 * peak}))     # on a curve |a| > |a_t|: a_t it is
+    lim = 0.9 * peak
+    t, val = next((t, q[what]) for t in _grid(ts) for q in [_quantities(seg, t)] if q[what] > lim)
+    with pytest.raises(PathError) as exc:
+        timed_path(ts, pts, LOOSE.replace(**{limit: lim}))
+    assert str(exc.value) == MSG_LIMIT.format(what=what, t=f"{t:.4g}", val=f"{val:.4g}", unit=unit, lim=repr(lim))
+
+
+def test_a_straight_timed_path_has_no_lateral_acceleration():
+    ts, pts = _line45()
+    timed_path(ts, pts, LOOSE.replace(a_n_max=1e-6, kappa_max=1e-6, omega_max=1e-6, alpha_max=1e-6))
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_a_timed_circle_of_n_samples_a_turn_has_a_continuous_heading_and_its_derivatives(n):
+    # 120 or 90 degrees of turn between samples: the heading's branch must follow the knots, and
+    # with chord length as the geometry's parameter |r_u| is far from 1 (arc / chord up to 1.2),
+    # so theta_uu's division by |r_u|^4 shows.  Central differences h = 1e-5 s: error ~1e-8 here,
+    # but the fourth derivative jumps at the knots (2e-5 next to them)
+    ts = [2.0 * k for k in range(2 * n + 1)]
+    pts = [[math.cos(2 * math.pi * k / n), math.sin(2 * math.pi * k / n)] for k in range(2 * n + 1)]
+    path = timed_path(ts, pts, LOOSE)
+    prev = path.heading(0.0)[0]
+    for j in range(1, 1200):
+        t = ts[-1] * j / 1200
+        a, b, s = path.sample_full(t - H), path.sample_full(t + H), path.sample_full(t)
+        assert (b[8] - a[8]) / (2 * H) == pytest.approx(s[9], abs=1e-4), t
+        assert (b[9] - a[9]) / (2 * H) == pytest.approx(s[10], abs=1e-4), t
+        assert abs(s[8] - prev) < 0.2, t                 # no jump of 2 pi; 0.02 rad a step here
+        prev = s[8]
+        if math.hypot(s[2], s[3]) > 1e-3:                # the heading is the tangent's
+            assert math.cos(s[8]) * s[3] - math.sin(s[8]) * s[2] == pytest.approx(0.0, abs=1e-9 * math.hypot(s[2], s[3]))
+
+
+@pytest.mark.parametrize("times, points, message", [
+    ([0.0], [[0.0, 0.0]], "a timed path needs at least 2 samples (t, x, y), got 1"),
+    ([0.0, 1.0], [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], "a timed path needs at least 2 samples (t, x, y), got 3"),
+    ([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, 0.0]], "a timed path needs at least 2 samples (t, x, y), got 2"),
+    ([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, 0.0], [math.nan, 0.0]], "sample 3 (t=2.0, x=nan, y=0.0) is not finite"),
+    ([0.0, 1.0, 2.0, 1.5], [[0, 0], [1, 0], [2, 0], [3, 0]],
+     "sample 4: t = 1.5 s does not increase (the sample before is at 2.0 s)"),
+    ([0.0, 1.0, 2.0], [[0, 0], [1.0, 2.0], [1.0, 2.0]],
+     "sample 3 (1.0, 2.0) repeats the sample before: a timed path must move between samples (a waypoint path can stop)"),
+    ([0.0, 4.0], [[-1.0, 2.0], [1.0, 2.0]], None),        # (x, y) -> (-x, y) and (x, -y) move
+    ([0.0, 4.0], [[1.0, 2.0], [1.0, -2.0]], None),
+    ([0.0, 1.0], [[0.0, 0.0], [0.0, 1e-9]], None),        # 1e-9 m is a move, just
+])
+def test_a_bad_timed_sample_is_refused_with_its_number_and_reason(times, points, message):
+    if message is None:
+        timed_path(times, points, LOOSE)
+        return
+    with pytest.raises(PathError) as exc:
+        timed_path(times, points, LOOSE)
+    assert str(exc.value) == message
+    with pytest.raises(PathError) as exc:
+        timed_path(times, points, LOOSE, where="r.csv")
+    assert str(exc.value) == "r.csv: " + message
+
+
+# a rest-to-rest run of 1.5 m along x, slow-fast-slow: with the second sample at 0.358 m the
+# timing's least u' on the check's grid is -1.47e-3 times the mean speed (at t = 0.5 s), beyond
+# the -1e-3 the check lets pass as noise; at 0.3597 m it is -0.71e-3
+BACK_TIMES = [0.0, 4.0, 6.0, 10.0]
+
+
+def _uneven(x1):
+    return [[0.0, 0.0], [x1, 0.0], [0.9, 0.0], [1.5, 0.0]]
+
+
+def test_a_timed_path_that_runs_backwards_beyond_the_noise_is_refused_and_within_it_is_not():
+    with pytest.raises(PathError) as exc:
+        timed_path(BACK_TIMES, _uneven(0.358), LOOSE)
+    assert str(exc.value) == ("the timed path runs backwards at t = 0.5 s: the samples around it are too "
+                              "uneven in time for a smooth reference")
+    # the tolerance is the mean speed's (u_end over the whole duration), so the same path 10 s
+    # later has the same, and so has the path at 0.3597 m
+    with pytest.raises(PathError, match="runs backwards at t = 10.5 s"):
+        timed_path([t + 10.0 for t in BACK_TIMES], _uneven(0.358), LOOSE)
+    timed_path([t + 10.0 for t in BACK_TIMES], _uneven(0.3597), LOOSE)
+    timed_path(BACK_TIMES, _uneven(0.3597), LOOSE)
+
+
+def test_a_timed_path_that_turns_back_on_itself_is_refused_at_its_cusp():
+    pts = [[0, 0], [1, 0], [2, 0], [3, 0], [2, 0], [1, 0], [0, 0]]
+    with pytest.raises(PathError) as exc:
+        timed_path([2.0 * k for k in range(7)], pts, LOOSE)
+    assert str(exc.value) == ("the timed path has a cusp near t = 5.917 s: no heading is defined there; "
+                              "space the samples more evenly")
+
+
+# --- poly: the local derivative estimates and the small solver, by hand -----------------------
+
+def test_local_derivatives_are_those_of_the_quartic_through_the_five_nearest_samples():
+    from controller.paths.poly import local_derivatives
+    # f = z^5 at z = 0..6, i = 3: the quartic through z = 1..5 is z^5 - w, w = (z-1)(z-2)(z-3)(z-4)(z-5);
+    # at 3: w' = 2*1*(-1)*(-2) = 4, w'' = 2 g'(3) = 0, w''' = 3 g''(3) = -30 (g = w / (z-3))
+    z, f = [float(k) for k in range(7)], [float(k ** 5) for k in range(7)]
+    assert local_derivatives(z, f, 3) == pytest.approx((243.0, 405.0 - 4.0, 540.0, 540.0 + 30.0), rel=1e-12)
+    # at the ends one-sided: at 0 the quartic through z = 0..4, z^5 - z(z-1)(z-2)(z-3)(z-4): w'(0) = 24
+    assert local_derivatives(z, f, 0)[1] == pytest.approx(0.0 - 24.0, abs=1e-9)
+    # a unit of z 1e-90 or 1e80 times as large: derivatives scale as 1/h^k (the fit is scaled)
+    for h in (1e-90, 1e80):
+        d = local_derivatives([k * h for k in range(7)], f, 3)
+        assert [d[j] * h ** j for j in range(4)] == pytest.approx([243.0, 401.0, 540.0, 570.0], rel=1e-12)
+    # fewer samples, lower degree, higher derivatives zero: a line through two, a parabola through three
+    assert local_derivatives([0.0, 2.0], [1.0, 5.0], 0) == pytest.approx((1.0, 2.0, 0.0, 0.0), abs=1e-15)
+    assert local_derivatives([0.0, 1.0, 2.0], [0.0, 1.0, 4.0], 1) == pytest.approx((1.0, 2.0, 2.0, 0.0), abs=1e-15)
+    # on dyadic samples every step is exact: z^4 at 0..4, i = 2 gives 16, 32, 48, 48 to the last bit
+    assert local_derivatives([0.0, 1.0, 2.0, 3.0, 4.0], [0.0, 1.0, 16.0, 81.0, 256.0], 2) == (16.0, 32.0, 48.0, 48.0)
+
+
+def test_solve_pivots_on_the_largest_entry():
+    from controller.paths.poly import _solve
+    assert _solve([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [2.0, 3.0, 4.0]) == [2.0, 3.0, 4.0]
+    # without pivoting 1e-20 would be the pivot and x0 come out 0
+    assert _solve([[1e-20, 1.0], [1.0, 1.0]], [1.0, 2.0]) == pytest.approx([1.0, 1.0], rel=1e-15)
+    assert _solve([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]], [3.0, 5.0, 5.0]) == pytest.approx([1.0, 1.0, 1.0], rel=1e-15)
