@@ -691,3 +691,31 @@ def test_solve_pivots_on_the_largest_entry():
     # without pivoting 1e-20 would be the pivot and x0 come out 0
     assert _solve([[1e-20, 1.0], [1.0, 1.0]], [1.0, 2.0]) == pytest.approx([1.0, 1.0], rel=1e-15)
     assert _solve([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]], [3.0, 5.0, 5.0]) == pytest.approx([1.0, 1.0, 1.0], rel=1e-15)
+
+
+def test_gauss_legendre_nodes_are_distinct_and_integrate_degree_2n_minus_1_exactly():
+    from controller.paths.poly import gauss_legendre
+    for n in (1, 2, 8, 24):
+        xs, ws = gauss_legendre(n)
+        assert len(set(xs)) == n and all(0.0 < x < 1.0 for x in xs)
+        for k in range(2 * n):          # int_0^1 x^k dx = 1 / (k + 1)
+            assert sum(w * x ** k for x, w in zip(xs, ws)) == pytest.approx(1.0 / (k + 1), rel=1e-13), (n, k)
+    assert gauss_legendre(2)[0] == pytest.approx((0.5 - 0.5 / math.sqrt(3.0), 0.5 + 0.5 / math.sqrt(3.0)), rel=1e-15)
+
+
+@pytest.mark.parametrize("dth, L", [(3.0, 1.0), (0.1, 2.0), (-2.5, 0.5)])
+def test_blend_peaks_are_the_bumps_curvature_its_rate_and_their_jerk_measure(dth, L):
+    from controller.paths.waypoints import _blend_peaks
+    # kappa(s) = dth / L * b(s / L), b = 30u^2(1-u)^2: peak b(1/2) = 30/16; kappa' = dth / L^2 * b',
+    # b' = 60u(1-u)(1-2u): peak at u = (3 - sqrt 3)/6, 10/sqrt(3)
+    a = abs(dth)
+    kpk, dkpk, g = _blend_peaks(dth, L)
+    assert kpk == pytest.approx(a * 30.0 / 16.0 / L, rel=1e-15)
+    assert dkpk == pytest.approx(a * 10.0 / math.sqrt(3.0) / L ** 2, rel=1e-12)
+    n = 512 * 40                        # holds the 512 nodes of the grid searched
+    fine = max(math.hypot((a / L * 30 * u * u * (1 - u) ** 2) ** 2, a / L ** 2 * 60 * u * (1 - u) * (1 - 2 * u))
+               for u in (i / n for i in range(n + 1)))
+    # g: the grid's max with a 1e-3 margin, so never below the true max (512 nodes: within 1e-5)
+    assert fine * 1.001 * (1 - 1e-5) <= g <= fine * 1.001 * (1 + 1e-12)
+    if dth == 3.0:     # kappa^2 dominates: the max of hypot(kappa^2, kappa') is kappa_max^2, at u = 1/2 (a node)
+        assert g == pytest.approx((3.0 * 1.875) ** 2 * 1.001, rel=1e-15)
