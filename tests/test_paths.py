@@ -719,3 +719,28 @@ def test_blend_peaks_are_the_bumps_curvature_its_rate_and_their_jerk_measure(dth
     assert fine * 1.001 * (1 - 1e-5) <= g <= fine * 1.001 * (1 + 1e-12)
     if dth == 3.0:     # kappa^2 dominates: the max of hypot(kappa^2, kappa') is kappa_max^2, at u = 1/2 (a node)
         assert g == pytest.approx((3.0 * 1.875) ** 2 * 1.001, rel=1e-15)
+
+
+def test_wrap_maps_every_angle_into_minus_pi_exclusive_to_pi_inclusive():
+    from controller.paths.base import wrap
+    assert wrap(math.pi) == math.pi and wrap(-math.pi) == math.pi and wrap(0.0) == 0.0
+    for a, want in ((2 * math.pi + 0.5, 0.5), (-2 * math.pi - 0.5, -0.5), (7 * math.pi / 2, -math.pi / 2),
+                    (-3.0, -3.0), (3.0, 3.0), (100.0, 100.0 - 32 * math.pi)):
+        assert wrap(a) == pytest.approx(want, abs=1e-13), a
+
+
+def test_reach_is_the_speed_whose_septic_step_just_fits_the_distance():
+    from controller.paths.waypoints import _reach
+    # a step 0 -> v takes T = max(v S1 / a_t_max, sqrt(v S2 / j_max)) (S1 = 35/16, S2 = 84 sqrt(5)/25,
+    # the peaks of sigma' and sigma''), over T v / 2.  a_t_max = 0.5, j_max = 1, v = 0.25: the jerk
+    # bound rules (sqrt(0.25 S2) = 1.3705 s > 1.09 s)
+    p = ReferenceParams(curve=0, a_t_max=0.5, j_max=1.0)
+    S2 = 84.0 * math.sqrt(5.0) / 25.0
+    S = math.sqrt(0.25 * S2) * 0.25 / 2.0
+    assert _reach(0.0, S, 1.0, p) == pytest.approx(0.25, rel=1e-12)
+    assert _reach(0.0, S, 0.2, p) == 0.2                  # the cap within reach: the cap
+    assert _reach(0.25, S, 0.0, p) == pytest.approx(0.0, abs=1e-12)   # either direction
+    # a distance exactly the step's (the same float operations as the planner's) is within reach
+    from controller.paths.poly import S2 as S2_table
+    assert S2_table == pytest.approx(S2, rel=1e-15)
+    assert _reach(0.25, math.sqrt(0.25 * S2_table) * 0.5 * 0.25, 0.0, p) == 0.0
