@@ -744,3 +744,35 @@ def test_reach_is_the_speed_whose_septic_step_just_fits_the_distance():
     from controller.paths.poly import S2 as S2_table
     assert S2_table == pytest.approx(S2, rel=1e-15)
     assert _reach(0.25, math.sqrt(0.25 * S2_table) * 0.5 * 0.25, 0.0, p) == 0.0
+
+
+def test_transition_time_is_the_septic_steps_shortest_within_both_bounds():
+    from controller.paths.poly import transition_time
+    S1, S2 = 35.0 / 16.0, 84.0 * math.sqrt(5.0) / 25.0     # peaks of sigma', sigma''
+    assert transition_time(0.0, 0.5, 1.0) == 0.0
+    assert transition_time(1.0, 0.5, 1.0) == pytest.approx(S1 / 0.5, rel=1e-15)          # the rate bound rules
+    assert transition_time(-0.25, 10.0, 4.0) == pytest.approx(math.sqrt(0.25 * S2 / 4.0), rel=1e-15)  # its rate's
+
+
+def test_a_timing_piece_is_the_septic_speed_step_and_an_empty_one_is_left_out():
+    from controller.paths.waypoints import _Timing
+    tm = _Timing()
+    tm.add(0.5, 0.0, 1.0)          # 0 -> 1 m/s in 0.5 s
+    tm.add(0.0, 1.0, 1.0)          # no time: no piece
+    assert len(tm.pieces) == 1 and (tm.t, tm.s) == (0.5, 0.25)
+    # at tau = 1/2: s = v_b T Sigma(1/2), Sigma(1/2) = (7 - 7 + 2.5 - 0.3125) / 32 = 0.068359375;
+    # v = sigma(1/2) = 1/2; a = sigma'(1/2) / T = 2.1875 / 0.5; j = sigma''(1/2) / T^2 = 0
+    assert tm.at(0.25) == pytest.approx((0.5 * 0.068359375, 0.5, 4.375, 0.0), rel=1e-14, abs=1e-14)
+    assert tm.at(0.75) == pytest.approx((0.25, 1.0, 0.0, 0.0), abs=1e-14)   # held at the piece's end
+
+
+def test_peak_is_the_highest_speed_a_straight_can_rise_to_and_fall_from():
+    from controller.paths.waypoints import _peak
+    # 0 -> v -> 0: twice the step 0 -> v, each over T v / 2 with T = sqrt(v S2 / j_max) at v = 0.25
+    # (the jerk bound rules, test_reach_...): S = T v
+    p = ReferenceParams(curve=0, a_t_max=0.5, j_max=1.0)
+    S = math.sqrt(0.25 * 84.0 * math.sqrt(5.0) / 25.0) * 0.25
+    assert _peak(0.0, 0.0, S, 1.0, p) == pytest.approx(0.25, rel=1e-12)
+    assert _peak(0.0, 0.0, S, 0.2, p) == 0.2
+    from controller.paths.poly import S2 as S2_table     # exactly the distance of the cap: the cap
+    assert _peak(0.0, 0.0, math.sqrt(0.25 * S2_table) * 0.5 * 0.25 * 2.0, 0.25, p) == 0.25
