@@ -776,3 +776,126 @@ def test_peak_is_the_highest_speed_a_straight_can_rise_to_and_fall_from():
     assert _peak(0.0, 0.0, S, 0.2, p) == 0.2
     from controller.paths.poly import S2 as S2_table     # exactly the distance of the cap: the cap
     assert _peak(0.0, 0.0, math.sqrt(0.25 * S2_table) * 0.5 * 0.25 * 2.0, 0.25, p) == 0.25
+
+
+# --- waypoint legs by hand: straights, collinear waypoints, the corner's distance and speed ----
+
+S2_HAND = 84.0 * math.sqrt(5.0) / 25.0       # peak of sigma'' (at u = (5 - sqrt 5)/10)
+
+
+def _step(dv, p=P):
+    """Time and distance of the septic step 0 -> dv (transition_time's rule, written out)."""
+    T = max(dv * 35.0 / 16.0 / p.a_t_max, math.sqrt(dv * S2_HAND / p.j_max))
+    return T, T * dv / 2.0
+
+
+def test_a_straight_leg_rises_to_cruise_speed_and_a_short_one_to_what_fits():
+    # 3 m at cruise 0.5 m/s (a_t_max 0.5, j_max 1): each step 2.1875 s over 0.546875 m, 3.8125 s between
+    path = make_path(P, waypoints=[[0, 0], [3, 0]])
+    assert path.t_end == pytest.approx(2 * 2.1875 + (3.0 - 2 * 0.546875) / 0.5, rel=1e-12)
+    assert path.sample(path.t_end / 2)[:4] == pytest.approx((1.5, 0.0, 0.5, 0.0), abs=1e-12)
+    # 0.5 m: the peak v with twice the step's distance T v / 2 = 0.5 m, T = sqrt(v S2) (jerk-bound):
+    # v = (0.5 / sqrt(S2))^(2/3) = 0.3217 m/s, the leg 2 T long
+    short = make_path(P, waypoints=[[0, 0], [0.5, 0]])
+    v = (0.5 / math.sqrt(S2_HAND)) ** (2.0 / 3.0)
+    assert short.t_end == pytest.approx(2.0 * math.sqrt(v * S2_HAND), rel=1e-9)
+    assert math.hypot(*short.sample(short.t_end / 2)[2:4]) == pytest.approx(v, rel=1e-9)
+
+
+@pytest.mark.parametrize("with_point, without", [
+    ([[0, 0], [1, 0], [2, 0], [2, 2]], [[0, 0], [2, 0], [2, 2]]),        # collinear before a corner
+    ([[0, 0], [2, 0], [2, 1], [2, 2]], [[0, 0], [2, 0], [2, 2]]),        # and after it
+    ([[0, 0], [1, 0], [2, 0], [3, 0]], [[0, 0], [3, 0]]),                # a straight through two
+])
+def test_a_collinear_waypoint_changes_nothing(with_point, without):
+    a, b = make_path(P, waypoints=with_point), make_path(P, waypoints=without)
+    assert a.t_end == pytest.approx(b.t_end, rel=1e-12)
+    for k in range(101):
+        t = a.t_end * k / 100
+        assert a.sample_full(t) == pytest.approx(b.sample_full(t), abs=1e-9), t
+
+
+def _chord_hand(phi, n=2000):
+    """int_0^1 cos(phi (B(u) - 1/2)) du, B = 10u^3 - 15u^4 + 6u^5, by Simpson's rule (error ~1e-14)."""
+    f = [math.cos(phi * (10 * u ** 3 - 15 * u ** 4 + 6 * u ** 5 - 0.5)) for u in (i / n for i in range(n + 1))]
+    return (f[0] + f[-1] + 4 * sum(f[1:-1:2]) + 2 * sum(f[2:-1:2])) / (3 * n)
+
+
+def _corner(phi, p):
+    """The corner speed of a turn by phi between straights of 4 m: D = blend, L = 2 D cos(phi/2) / chord,
+    kappa = phi/L b, b = 30u^2(1-u)^2; min of cruise, sqrt(a_n / kappa_max), (j / g)^(1/3), omega / kappa_max,
+    sqrt(alpha / kappa'_max), g = max hypot(kappa^2, kappa') with its 1e-3 margin."""
+    L = 2 * p.blend * math.cos(phi / 2) / _chord_hand(phi)
+    kpk, dkpk = phi * 1.875 / L, phi * 10 / math.sqrt(3) / L ** 2
+    n = 512 * 20
+    g = 1.001 * max(math.hypot((phi / L * 30 * u * u * (1 - u) ** 2) ** 2, phi / L ** 2 * 60 * u * (1 - u) * (1 - 2 * u))
+                    for u in (i / n for i in range(n + 1)))
+    bounds = {"cruise": min(p.cruise_speed, p.v_max), "a_n": math.sqrt(p.a_n_max / kpk),
+              "jerk": (p.j_max / g) ** (1 / 3), "omega": p.omega_max / kpk, "alpha": math.sqrt(p.alpha_max / dkpk)}
+    return L, bounds
+
+
+@pytest.mark.parametrize("phi, which, params", [
+    (0.2, "cruise", {}),
+    (math.pi / 2, "a_n", dict(a_n_max=0.05, j_max=50.0, omega_max=50.0, alpha_max=50.0)),
+    (math.pi / 2, "jerk", dict(j_max=0.02, a_n_max=50.0, omega_max=50.0, alpha_max=50.0, a_t_max=5.0)),
+    (math.pi / 2, "omega", dict(omega_max=0.3, a_n_max=50.0, j_max=50.0, alpha_max=50.0)),
+    (math.pi / 2, "alpha", dict(alpha_max=0.3, a_n_max=50.0, j_max=50.0, omega_max=50.0)),
+])
+def test_a_corner_is_taken_at_the_speed_its_tightest_limit_allows(phi, which, params):
+    p = P.replace(**params)
+    L, bounds = _corner(phi, p)
+    assert min(bounds, key=bounds.get) == which and sorted(bounds.values())[1] > 1.05 * bounds[which]
+    path = make_path(p, waypoints=[[0, 0], [4, 0], [4 + 4 * math.cos(phi), 4 * math.sin(phi)]])
+    leg = path.segments[0]
+    assert [q.length for q in leg.pieces] == pytest.approx([4 - p.blend, L, 4 - p.blend], rel=1e-9)
+    # the middle of the blend: heading phi / 2 (B(1/2) = 1/2); the speed is constant through the blend
+    lo, hi = path.t_start, path.t_end
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if path.heading(mid)[0] < phi / 2 else (lo, mid)
+    assert math.hypot(*path.sample(lo)[2:4]) == pytest.approx(bounds[which], rel=1e-5)
+
+
+@pytest.mark.parametrize("pts, D", [
+    ([[0, 0], [4, 0], [4, 4]], 0.5),          # the blend setting
+    ([[0, 0], [0.6, 0], [0.6, 4]], 0.3),      # half the straight before
+    ([[0, 0], [4, 0], [4, 0.6]], 0.3),        # half the straight after
+])
+def test_a_corner_leaves_its_straights_at_most_blend_and_half_of_each_before(pts, D):
+    p = P.replace(kappa_max=50.0)
+    leg = make_path(p, waypoints=pts).segments[0]
+    first = math.hypot(pts[1][0] - pts[0][0], pts[1][1] - pts[0][1])
+    second = math.hypot(pts[2][0] - pts[1][0], pts[2][1] - pts[1][1])
+    L = 2 * D * math.cos(math.pi / 4) / _chord_hand(math.pi / 2)
+    assert [q.length for q in leg.pieces] == pytest.approx([first - D, L, second - D], rel=1e-9, abs=1e-12)
+
+
+def test_a_too_tight_corner_is_refused_with_its_waypoint_turn_and_curvature():
+    L = 2 * 0.5 * math.cos(math.pi / 4) / _chord_hand(math.pi / 2)
+    kpk = math.pi / 2 * 1.875 / L
+    with pytest.raises(PathError) as exc:
+        make_path(P.replace(kappa_max=1.0), waypoints=[[0, 0], [1, 0], [1, 1]])
+    assert str(exc.value) == (f"the corner at waypoint 2 (1.0, 0.0) turns by 90.0 deg within 0.5 m of it: curvature "
+                              f"{kpk:.3g} 1/m > kappa_max = 1.0 1/m. Move the waypoints apart, raise blend or "
+                              "kappa_max, or make it a stop (spin_angle, stop flag)")
+
+
+@pytest.mark.parametrize("pts", [
+    [[0, 0], [10, 0], [10.3, 0.03]],                   # a fast gentle corner 0.15 m before the end
+    [[0, 0], [10, 0], [10.3, 0.03], [10.3, 5]],        # ... and a slow sharp one right after it
+    [[0, 0], [10, 0], [10.3, 0.03], [10.3, 5], [10.6, 5.03]],
+])
+def test_a_leg_brakes_in_time_for_a_slow_corner_or_its_end(pts):
+    # the forward pass alone would leave the gentle corner at cruise speed with 0.15 m to stop in
+    # (0.55 m needed): the reference would run past its geometry
+    p = P.replace(kappa_max=100.0)
+    path = make_path(p, waypoints=pts)
+    for t in _times(path, 2000):
+        f, fp, fm = path.sample_full(t), path.sample_full(t + H), path.sample_full(t - H)
+        for a, b in ((0, 2), (1, 3), (2, 4), (3, 5)):
+            assert (fp[a] - fm[a]) / (2 * H) == pytest.approx(f[b], abs=1e-6), (t, a)
+        v = math.hypot(f[2], f[3])
+        if v > 1e-9:
+            assert abs(f[2] * f[4] + f[3] * f[5]) / v <= p.a_t_max * (1 + 1e-6)
+    assert path.sample_full(path.t_end)[:2] == pytest.approx(pts[-1], abs=1e-9)
