@@ -899,3 +899,43 @@ def test_a_leg_brakes_in_time_for_a_slow_corner_or_its_end(pts):
         if v > 1e-9:
             assert abs(f[2] * f[4] + f[3] * f[5]) / v <= p.a_t_max * (1 + 1e-6)
     assert path.sample_full(path.t_end)[:2] == pytest.approx(pts[-1], abs=1e-9)
+
+
+def test_waypoints_without_stop_flags_are_blended_and_flags_at_the_ends_change_nothing(tmp_path):
+    from controller.paths import waypoint_path
+    ref = make_path(P, waypoints=SQUARE)
+    f = _csv(tmp_path, "x,y\n" + "".join(f"{x},{y}\n" for x, y in SQUARE), "square.csv")
+    for path in (waypoint_path(SQUARE, P), load_path_file(f, P),
+                 make_path(P, waypoints=[SQUARE[0] + [1]] + SQUARE[1:-1] + [SQUARE[-1] + [1]])):
+        assert len(path.segments) == 1 and path.t_end == ref.t_end      # one leg, no stop
+        assert path.sample_full(0.37 * ref.t_end) == ref.sample_full(0.37 * ref.t_end)
+
+
+def test_a_turn_of_exactly_spin_angle_is_blended_and_a_corner_of_exactly_kappa_max_is_taken():
+    from controller.paths.base import wrap
+    from controller.paths.waypoints import _blend_peaks, _chord
+    pts = [[0, 0], [1, 0], [1 + math.cos(1.2), math.sin(1.2)]]
+    turn = wrap(math.atan2(math.sin(1.2), math.cos(1.2)) - math.atan2(0.0, 1.0))   # as the planner finds it
+    assert turn == pytest.approx(1.2, abs=1e-15)
+    assert len(make_path(P.replace(spin_angle=turn), waypoints=pts).segments) == 1
+    assert len(make_path(P.replace(spin_angle=math.nextafter(turn, 0.0)), waypoints=pts).segments) == 3
+    kpk = _blend_peaks(turn, 2.0 * 0.5 * math.cos(0.5 * turn) / _chord(turn))[0]
+    make_path(P.replace(kappa_max=kpk), waypoints=pts)
+    with pytest.raises(PathError, match="corner at waypoint 2"):
+        make_path(P.replace(kappa_max=math.nextafter(kpk, 0.0)), waypoints=pts)
+
+
+@pytest.mark.parametrize("pts, message", [
+    ([[0, 0], [1]], "waypoint 2 = [1] is not a pair of numbers [x, y]"),
+    ([[0, 1], [1, 1], [1, 1]], "waypoint 3 (1.0, 1.0) repeats waypoint 2: consecutive waypoints must differ "
+                               "(to stop or turn on the spot, flag the waypoint)"),
+    ([[1, 1], [1, -1]], None), ([[0, 0], [0, 1e-9]], None),     # (x, y) -> (x, -y) and 1e-9 m are moves
+])
+def test_a_bad_waypoint_is_refused_with_its_number_and_reason(pts, message):
+    from controller.paths import waypoint_path
+    if message is None:
+        assert waypoint_path(pts, P).t_end > 0.0
+        return
+    with pytest.raises(PathError) as exc:
+        waypoint_path(pts, P)
+    assert str(exc.value) == message
