@@ -143,3 +143,18 @@ def test_run_metrics_maps_an_infinite_metric_to_none():
         out = run_metrics(t, zeros(t), zeros(t), tau, zeros(t), H)
     assert out["torque_tv_per_s"] is None
     assert out["peak_torque_Nm"] == 1e308
+
+
+def test_saturated_fraction_counts_samples_where_either_torque_is_at_the_limit():
+    # 8 samples; |tau_R| or |tau_L| >= 1.5 at samples 1 (tau_L = -2), 2 (tau_R = 2), 3 (exactly 1.5): 3/8
+    t = np.arange(8) * 0.5
+    tau_R = np.array([0.0, 1.0, 2.0, 1.5, 1.0, 0.0, 1.2, 0.0])
+    tau_L = np.array([0.0, -2.0, 0.0, 0.0, -1.4, 1.0, 0.0, 0.0])
+    e = zeros(t)
+    assert compute_metrics(t, e, e, tau_R, tau_L, 0.5, tau_limit=1.5)["saturated_fraction"] == 3 / 8
+    assert run_metrics(t, e, e, tau_R, tau_L, 0.5, tau_limit=1.5)["saturated_fraction"] == 3 / 8
+    # at 1 N.m: samples 1-6 (1.0, -2, 2, 1.5, -1.4, 1.0 at or beyond it), not 0 and 7
+    assert compute_metrics(t, e, e, tau_R, tau_L, 0.5, tau_limit=1.0)["saturated_fraction"] == 6 / 8
+    # no limit given: none counted (1 N.m would count six)
+    assert compute_metrics(t, e, e, tau_R, tau_L, 0.5)["saturated_fraction"] == 0.0
+    assert run_metrics(t, e, e, tau_R, tau_L, 0.5)["saturated_fraction"] == 0.0

@@ -939,3 +939,41 @@ def test_a_bad_waypoint_is_refused_with_its_number_and_reason(pts, message):
     with pytest.raises(PathError) as exc:
         waypoint_path(pts, P)
     assert str(exc.value) == message
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: make_path(ReferenceParams(curve=1), waypoints=[[0, 0], [1, 0]]),
+     "curve = 1 (circle) is a built-in curve: waypoints and a path file need curve = 0 (path)"),
+    (lambda: make_path(ReferenceParams(curve=4), file="r.csv"),
+     "curve = 4 (line) is a built-in curve: waypoints and a path file need curve = 0 (path)"),
+    (lambda: make_path(P), "curve = 0 (path) needs either waypoints or a path file, not neither"),
+    (lambda: make_path(P, waypoints=[[0, 0], [1, 0]], file="r.csv"),
+     "curve = 0 (path) needs either waypoints or a path file, not both"),
+    (lambda: make_path(P, waypoints=[[0, 0], 5]), "waypoint 2 = 5 is not [x, y] or [x, y, stop]"),
+    (lambda: make_path(P, waypoints=[[0, 0], [1, 0, 0, 1]]), "waypoint 2 = [1, 0, 0, 1] is not [x, y] or [x, y, stop]"),
+    (lambda: make_path(P, waypoints=[[0, 0], [1, 0, 2]]), "waypoint 2 = [1, 0, 2]: its stop flag must be 0 or 1"),
+    (lambda: make_path(P, waypoints=[[0, 0, 0], [1, 0, 1]]), None),
+])
+def test_make_path_refuses_a_mismatched_request_whole(call, message):
+    if message is None:
+        assert call().kind == "waypoints"
+        return
+    with pytest.raises(PathError) as exc:
+        call()
+    assert str(exc.value) == message
+
+
+def test_a_path_rests_before_its_start_and_after_its_end_exactly():
+    from controller.paths.base import Segments
+    with pytest.raises(PathError) as exc:
+        Segments([], "waypoints")
+    assert str(exc.value) == "a path needs at least one segment"
+    # a start off the diagonal, heading 0.6435 rad (3-4-5)
+    path = make_path(P, waypoints=[[1.0, 2.0], [4.0, 6.0], [8.0, 6.0]])
+    th0 = math.atan2(4.0, 3.0)
+    assert path.sample_full(path.t_start - 1.0) == pytest.approx((1.0, 2.0, 0, 0, 0, 0, 0, 0, th0, 0, 0), abs=1e-15)
+    ts, pts = _spiral_samples(turns=0.4, T=10.0, n=21)
+    timed = timed_path(ts, pts, LOOSE)
+    for t in (10.0, 11.0):               # at t_end itself too: exact zeros, not the spline's last bits
+        s = timed.sample_full(t)
+        assert s[2:8] == (0.0,) * 6 and s[9:] == (0.0, 0.0)
