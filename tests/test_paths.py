@@ -977,3 +977,19 @@ def test_a_path_rests_before_its_start_and_after_its_end_exactly():
     for t in (10.0, 11.0):               # at t_end itself too: exact zeros, not the spline's last bits
         s = timed.sample_full(t)
         assert s[2:8] == (0.0,) * 6 and s[9:] == (0.0, 0.0)
+
+
+def test_a_timed_path_that_stops_for_an_instant_has_the_tangential_acceleration_of_its_timing():
+    # u(t) = (t - 0.15)^3 + 27 d^3 (d = 0.05 s) sampled exactly: the quartic fits reproduce the cubic, so
+    # at the middle sample u' = u'' = 0 (the reference stands still for an instant) and u''' = 6 m/s3.
+    # There |a_t| is |r_ddot| = |u''| = 0, not the jerk; elsewhere |a_t| peaks at 5.43 m/s2 (the
+    # pieces from and to rest), so a limit of 5.7 m/s2 holds
+    d = 0.05
+    ts = [k * d for k in range(7)]
+    pts = [[((k - 3) * d) ** 3 + 27 * d ** 3, 0.0] for k in range(7)]
+    p = LOOSE.replace(j_max=5000.0, a_t_max=5.7)
+    path = timed_path(ts, pts, p)
+    s = path.sample_full(3 * d)
+    assert s[2:6] == pytest.approx((0.0,) * 4, abs=1e-15) and s[6] == pytest.approx(6.0, rel=1e-12)
+    with pytest.raises(PathError, match="exceeds the tangential acceleration limit"):
+        timed_path(ts, pts, p.replace(a_t_max=5.0))
