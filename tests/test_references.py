@@ -174,3 +174,21 @@ def test_speed_rate_is_the_derivative_of_the_speed_along_the_given_heading(t):
     ref = (t * t, t ** 3, 2 * t, 3 * t * t, 2.0, 6 * t, 0.0, 6.0, 0.7 * t, 0.7, 0.0)
     dv = 2 * c - 1.4 * t * s + 6 * t * s + 2.1 * t * t * c
     assert speed_rate(ref) == pytest.approx(dv, rel=1e-13, abs=1e-13)
+
+
+def test_heading_of_a_sample_that_carries_its_own_is_that_one_with_the_speed_along_it():
+
+    ref = (1.0, 2.0, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.7, 0.11, 0.13)
+    th, thd, thdd, v = heading(ref)
+    assert (th, thd, thdd) == (0.7, 0.11, 0.13)
+    assert v == pytest.approx(0.3 * math.cos(0.7) + 0.4 * math.sin(0.7), rel=1e-15)
+    # reversing along the same line: the heading given, the speed along it negative
+    back = ref[:8] + (0.7 + math.pi, 0.0, 0.0)
+    assert heading(back)[3] == pytest.approx(-(0.3 * math.cos(0.7) + 0.4 * math.sin(0.7)), rel=1e-12)
+
+
+def test_heading_at_rest_follows_the_acceleration_and_is_zero_without_one():
+
+    assert heading((0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 1.0, 1.0)) == (math.pi / 2, 0.0, 0.0, 0.0)
+    assert heading((0.0, 0.0, 0.0, 0.0, -3.0, 0.0, 1.0, 1.0)) == (math.pi, 0.0, 0.0, 0.0)
+    assert heading((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0)) == (0.0, 0.0, 0.0, 0.0)
