@@ -177,7 +177,6 @@ def test_speed_rate_is_the_derivative_of_the_speed_along_the_given_heading(t):
 
 
 def test_heading_of_a_sample_that_carries_its_own_is_that_one_with_the_speed_along_it():
-
     ref = (1.0, 2.0, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.7, 0.11, 0.13)
     th, thd, thdd, v = heading(ref)
     assert (th, thd, thdd) == (0.7, 0.11, 0.13)
@@ -188,7 +187,6 @@ def test_heading_of_a_sample_that_carries_its_own_is_that_one_with_the_speed_alo
 
 
 def test_heading_at_rest_follows_the_acceleration_and_is_zero_without_one():
-
     assert heading((0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 1.0, 1.0)) == (math.pi / 2, 0.0, 0.0, 0.0)
     assert heading((0.0, 0.0, 0.0, 0.0, -3.0, 0.0, 1.0, 1.0)) == (math.pi, 0.0, 0.0, 0.0)
     assert heading((0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0)) == (0.0, 0.0, 0.0, 0.0)
