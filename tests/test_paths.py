@@ -483,3 +483,513 @@ def _line45(T=10.0, n=41):
     ts = [T * k / (n - 1) for k in range(n)]
     s = [3.0 * (3 * (t / T) ** 2 - 2 * (t / T) ** 3) for t in ts]
     return ts, [[v / math.sqrt(2.0), v / math.sqrt(2.0)] for v in s]
+
+
+# --- timed paths by hand: two samples make the septic step; every refusal's whole message ------
+# _check_limits samples each interval at 24 points plus its end: t_k = t_i + (t_{i+1} - t_i) k / 24.
+
+MSG_LIMIT = ("the timed path exceeds the {what} limit at t = {t} s: {val} {unit} > {lim} {unit}. "
+             "Slow the timing down, smooth the samples or raise the limit")
+
+
+def _septic(tau):
+    """sigma and its three derivatives (Biagiotti and Melchiorri sec. 2.1.9), written out here."""
+    return (35 * tau ** 4 - 84 * tau ** 5 + 70 * tau ** 6 - 20 * tau ** 7, 140 * tau ** 3 * (1 - tau) ** 3,
+            420 * tau ** 2 * (1 - tau) ** 2 * (1 - 2 * tau),
+            840 * tau - 5040 * tau ** 2 + 8400 * tau ** 3 - 4200 * tau ** 4)
+
+
+def test_a_two_sample_timed_path_is_the_septic_rest_to_rest_step():
+    # two samples: the geometry is the chord (unit tangent (0.6, 0.8)) and the timing, at rest at
+    # both ends, the septic u(t) = L sigma(t / T) with L = 5 m, T = 5 s
+    path = timed_path([0.0, 5.0], [[0.0, 0.0], [3.0, 4.0]], LOOSE)
+    for t in (0.4, 1.25, 2.5, 3.3, 4.9):
+        s0, s1, s2, s3 = _septic(t / 5.0)
+        want = [3.0 * s0, 4.0 * s0, 0.6 * s1, 0.8 * s1, 0.6 * 0.2 * s2, 0.8 * 0.2 * s2,
+                0.6 * 0.04 * s3, 0.8 * 0.04 * s3, math.atan2(4.0, 3.0), 0.0, 0.0]
+        assert path.sample_full(t) == pytest.approx(want, rel=1e-12, abs=1e-12), t
+    assert math.hypot(*path.sample(2.5)[2:4]) == pytest.approx(35.0 / 16.0, rel=1e-12)   # the peak speed
+
+
+@pytest.mark.parametrize("what, limit, lim, t, val, unit", [
+    # the first grid time past the limit, by hand: speed 140 tau^3 (1-tau)^3 > 2 first at k = 10
+    # (2.0102); |tangential| 0.2 * 420 tau^2 (1-tau)^2 (1-2 tau) > 1.4 first at k = 6 (1.4766);
+    # jerk 0.04 (840 tau - 5040 tau^2 + 8400 tau^3 - 4200 tau^4) > 1.5 first at k = 2 (1.5863)
+    ("speed", "v_max", 2.0, "2.083", "2.01", "m/s"),
+    ("tangential acceleration", "a_t_max", 1.4, "1.25", "1.477", "m/s2"),
+    ("jerk", "j_max", 1.5, "0.4167", "1.586", "m/s3"),
+])
+def test_a_two_sample_timed_path_is_refused_at_the_first_grid_time_past_a_limit(what, limit, lim, t, val, unit):
+    with pytest.raises(PathError) as exc:
+        timed_path([0.0, 5.0], [[0.0, 0.0], [3.0, 4.0]], LOOSE.replace(**{limit: lim}))
+    assert str(exc.value) == MSG_LIMIT.format(what=what, t=t, val=val, unit=unit, lim=repr(lim))
+    with pytest.raises(PathError) as exc:
+        timed_path([0.0, 5.0], [[0.0, 0.0], [3.0, 4.0]], LOOSE.replace(**{limit: lim}), where="r.csv")
+    assert str(exc.value) == "r.csv: " + MSG_LIMIT.format(what=what, t=t, val=val, unit=unit, lim=repr(lim))
+
+
+def test_a_limit_is_held_with_its_tolerance_of_1e_9():
+    # the peak speed of the two-sample path lies on the grid (k = 12, tau = 1/2); its own value as
+    # the limit passes, and so does a limit whose (1 + 1e-9) multiple is the peak to the last bit
+    ts, pts = [0.0, 5.0], [[0.0, 0.0], [3.0, 4.0]]
+    peak = math.hypot(*timed_path(ts, pts, LOOSE).sample(2.5)[2:4])
+    timed_path(ts, pts, LOOSE.replace(v_max=peak))
+    lim = peak / (1.0 + 1e-9)
+    while lim * (1.0 + 1e-9) < peak:
+        lim = math.nextafter(lim, math.inf)
+    while lim * (1.0 + 1e-9) > peak:
+        lim = math.nextafter(lim, 0.0)
+    assert lim * (1.0 + 1e-9) == peak
+    timed_path(ts, pts, LOOSE.replace(v_max=lim))
+    with pytest.raises(PathError, match="exceeds the speed limit at t = 2.5 s"):
+        timed_path(ts, pts, LOOSE.replace(v_max=math.nextafter(lim, 0.0) / (1.0 + 1e-9)))
+
+
+def _quantities(seg, t):
+    """The seven checked quantities at t, each taken from the path's own samples by its definition."""
+    r = seg.at(t)
+    u = seg.time.at(t)[0]
+    x, y = seg.gx.at(u), seg.gy.at(u)
+    v = math.hypot(r[2], r[3])
+    return {"speed": v,
+            "tangential acceleration": abs(r[2] * r[4] + r[3] * r[5]) / v if v > 1e-12 else 0.0,
+            "lateral acceleration": abs(r[2] * r[5] - r[3] * r[4]) / v if v > 1e-12 else 0.0,
+            "jerk": math.hypot(r[6], r[7]),
+            # the geometry's curvature |r_u x r_uu| / |r_u|^3, defined where the timing rests too
+            "curvature": abs(x[1] * y[2] - y[1] * x[2]) / math.hypot(x[1], y[1]) ** 3,
+            "heading rate": abs(r[9]), "heading acceleration": abs(r[10])}
+
+
+def _grid(ts):
+    return [ts[i] + (ts[i + 1] - ts[i]) * k / 24.0 for i in range(len(ts) - 1) for k in range(25)]
+
+
+@pytest.mark.parametrize("what, limit, unit", [
+    ("lateral acceleration", "a_n_max", "m/s2"), ("curvature", "kappa_max", "1/m"),
+    ("heading rate", "omega_max", "rad/s"), ("heading acceleration", "alpha_max", "rad/s2"),
+    ("tangential acceleration", "a_t_max", "m/s2"),
+])
+def test_a_curved_timed_path_is_refused_at_the_first_grid_time_past_each_limit(what, limit, unit):
+    ts, pts = _spiral_samples(turns=0.5, T=12.0, n=9)
+    seg = timed_path(ts, pts, LOOSE).segments[0]
+    peak = max(_quantities(seg, t)[what] for t in _grid(ts))
+    assert peak > 0.05
+    timed_path(ts, pts, LOOSE.replace(**{limit: 1.02 * peak}))     # on a curve |a| > |a_t|: a_t it is
+    lim = 0.9 * peak
+    t, val = next((t, q[what]) for t in _grid(ts) for q in [_quantities(seg, t)] if q[what] > lim)
+    with pytest.raises(PathError) as exc:
+        timed_path(ts, pts, LOOSE.replace(**{limit: lim}))
+    assert str(exc.value) == MSG_LIMIT.format(what=what, t=f"{t:.4g}", val=f"{val:.4g}", unit=unit, lim=repr(lim))
+
+
+def test_a_straight_timed_path_has_no_lateral_acceleration():
+    ts, pts = _line45()
+    timed_path(ts, pts, LOOSE.replace(a_n_max=1e-6, kappa_max=1e-6, omega_max=1e-6, alpha_max=1e-6))
+
+
+@pytest.mark.parametrize("n", [3, 4])
+def test_a_timed_circle_of_n_samples_a_turn_has_a_continuous_heading_and_its_derivatives(n):
+    # 120 or 90 degrees of turn between samples: the heading's branch must follow the knots, and
+    # with chord length as the geometry's parameter |r_u| is far from 1 (arc / chord up to 1.2),
+    # so theta_uu's division by |r_u|^4 shows.  Central differences h = 1e-5 s: error ~1e-8 here,
+    # but the fourth derivative jumps at the knots (2e-5 next to them)
+    ts = [2.0 * k for k in range(2 * n + 1)]
+    pts = [[math.cos(2 * math.pi * k / n), math.sin(2 * math.pi * k / n)] for k in range(2 * n + 1)]
+    path = timed_path(ts, pts, LOOSE)
+    prev = path.heading(0.0)[0]
+    for j in range(1, 1200):
+        t = ts[-1] * j / 1200
+        a, b, s = path.sample_full(t - H), path.sample_full(t + H), path.sample_full(t)
+        assert (b[8] - a[8]) / (2 * H) == pytest.approx(s[9], abs=1e-4), t
+        assert (b[9] - a[9]) / (2 * H) == pytest.approx(s[10], abs=1e-4), t
+        assert abs(s[8] - prev) < 0.2, t                 # no jump of 2 pi; 0.02 rad a step here
+        prev = s[8]
+        if math.hypot(s[2], s[3]) > 1e-3:                # the heading is the tangent's
+            assert math.cos(s[8]) * s[3] - math.sin(s[8]) * s[2] == pytest.approx(0.0, abs=1e-9 * math.hypot(s[2], s[3]))
+
+
+@pytest.mark.parametrize("times, points, message", [
+    ([0.0], [[0.0, 0.0]], "a timed path needs at least 2 samples (t, x, y), got 1"),
+    ([0.0, 1.0], [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], "a timed path needs at least 2 samples (t, x, y), got 3"),
+    ([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, 0.0]], "a timed path needs at least 2 samples (t, x, y), got 2"),
+    ([0.0, 1.0, 2.0], [[0.0, 0.0], [1.0, 0.0], [math.nan, 0.0]], "sample 3 (t=2.0, x=nan, y=0.0) is not finite"),
+    ([0.0, 1.0, 2.0, 1.5], [[0, 0], [1, 0], [2, 0], [3, 0]],
+     "sample 4: t = 1.5 s does not increase (the sample before is at 2.0 s)"),
+    ([0.0, 1.0, 2.0], [[0, 0], [1.0, 2.0], [1.0, 2.0]],
+     "sample 3 (1.0, 2.0) repeats the sample before: a timed path must move between samples (a waypoint path can stop)"),
+    ([0.0, 4.0], [[-1.0, 2.0], [1.0, 2.0]], None),        # (x, y) -> (-x, y) and (x, -y) move
+    ([0.0, 4.0], [[1.0, 2.0], [1.0, -2.0]], None),
+    ([0.0, 1.0], [[0.0, 0.0], [0.0, 1e-9]], None),        # 1e-9 m is a move, just
+])
+def test_a_bad_timed_sample_is_refused_with_its_number_and_reason(times, points, message):
+    if message is None:
+        timed_path(times, points, LOOSE)
+        return
+    with pytest.raises(PathError) as exc:
+        timed_path(times, points, LOOSE)
+    assert str(exc.value) == message
+    with pytest.raises(PathError) as exc:
+        timed_path(times, points, LOOSE, where="r.csv")
+    assert str(exc.value) == "r.csv: " + message
+
+
+# a rest-to-rest run of 1.5 m along x, slow-fast-slow: with the second sample at 0.358 m the
+# timing's least u' on the check's grid is -1.47e-3 times the mean speed (at t = 0.5 s), beyond
+# the -1e-3 the check lets pass as noise; at 0.3597 m it is -0.71e-3
+BACK_TIMES = [0.0, 4.0, 6.0, 10.0]
+
+
+def _uneven(x1):
+    return [[0.0, 0.0], [x1, 0.0], [0.9, 0.0], [1.5, 0.0]]
+
+
+def test_a_timed_path_that_runs_backwards_beyond_the_noise_is_refused_and_within_it_is_not():
+    with pytest.raises(PathError) as exc:
+        timed_path(BACK_TIMES, _uneven(0.358), LOOSE)
+    assert str(exc.value) == ("the timed path runs backwards at t = 0.5 s: the samples around it are too "
+                              "uneven in time for a smooth reference")
+    # the tolerance is the mean speed's (u_end over the whole duration), so the same path 10 s
+    # later has the same, and so has the path at 0.3597 m
+    with pytest.raises(PathError, match="runs backwards at t = 10.5 s"):
+        timed_path([t + 10.0 for t in BACK_TIMES], _uneven(0.358), LOOSE)
+    timed_path([t + 10.0 for t in BACK_TIMES], _uneven(0.3597), LOOSE)
+    timed_path(BACK_TIMES, _uneven(0.3597), LOOSE)
+
+
+def test_a_timed_path_that_turns_back_on_itself_is_refused_at_its_cusp():
+    pts = [[0, 0], [1, 0], [2, 0], [3, 0], [2, 0], [1, 0], [0, 0]]
+    with pytest.raises(PathError) as exc:
+        timed_path([2.0 * k for k in range(7)], pts, LOOSE)
+    assert str(exc.value) == ("the timed path has a cusp near t = 5.917 s: no heading is defined there; "
+                              "space the samples more evenly")
+
+
+# --- poly: the local derivative estimates and the small solver, by hand -----------------------
+
+def test_local_derivatives_are_those_of_the_quartic_through_the_five_nearest_samples():
+    from controller.paths.poly import local_derivatives
+    # f = z^5 at z = 0..6, i = 3: the quartic through z = 1..5 is z^5 - w, w = (z-1)(z-2)(z-3)(z-4)(z-5);
+    # at 3: w' = 2*1*(-1)*(-2) = 4, w'' = 2 g'(3) = 0, w''' = 3 g''(3) = -30 (g = w / (z-3))
+    z, f = [float(k) for k in range(7)], [float(k ** 5) for k in range(7)]
+    assert local_derivatives(z, f, 3) == pytest.approx((243.0, 405.0 - 4.0, 540.0, 540.0 + 30.0), rel=1e-12)
+    # at the ends one-sided: at 0 the quartic through z = 0..4, z^5 - z(z-1)(z-2)(z-3)(z-4): w'(0) = 24
+    assert local_derivatives(z, f, 0)[1] == pytest.approx(0.0 - 24.0, abs=1e-9)
+    # a unit of z 1e-90 or 1e80 times as large: derivatives scale as 1/h^k (the fit is scaled)
+    for h in (1e-90, 1e80):
+        d = local_derivatives([k * h for k in range(7)], f, 3)
+        assert [d[j] * h ** j for j in range(4)] == pytest.approx([243.0, 401.0, 540.0, 570.0], rel=1e-12)
+    # fewer samples, lower degree, higher derivatives zero: a line through two, a parabola through three
+    assert local_derivatives([0.0, 2.0], [1.0, 5.0], 0) == pytest.approx((1.0, 2.0, 0.0, 0.0), abs=1e-15)
+    assert local_derivatives([0.0, 1.0, 2.0], [0.0, 1.0, 4.0], 1) == pytest.approx((1.0, 2.0, 2.0, 0.0), abs=1e-15)
+    # on dyadic samples every step is exact: z^4 at 0..4, i = 2 gives 16, 32, 48, 48 to the last bit
+    assert local_derivatives([0.0, 1.0, 2.0, 3.0, 4.0], [0.0, 1.0, 16.0, 81.0, 256.0], 2) == (16.0, 32.0, 48.0, 48.0)
+
+
+def test_solve_pivots_on_the_largest_entry():
+    from controller.paths.poly import _solve
+    assert _solve([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], [2.0, 3.0, 4.0]) == [2.0, 3.0, 4.0]
+    # without pivoting 1e-20 would be the pivot and x0 come out 0
+    assert _solve([[1e-20, 1.0], [1.0, 1.0]], [1.0, 2.0]) == pytest.approx([1.0, 1.0], rel=1e-15)
+    assert _solve([[2.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 4.0]], [3.0, 5.0, 5.0]) == pytest.approx([1.0, 1.0, 1.0], rel=1e-15)
+
+
+def test_gauss_legendre_nodes_are_distinct_and_integrate_degree_2n_minus_1_exactly():
+    from controller.paths.poly import gauss_legendre
+    for n in (1, 2, 8, 24):
+        xs, ws = gauss_legendre(n)
+        assert len(set(xs)) == n and all(0.0 < x < 1.0 for x in xs)
+        for k in range(2 * n):          # int_0^1 x^k dx = 1 / (k + 1)
+            assert sum(w * x ** k for x, w in zip(xs, ws)) == pytest.approx(1.0 / (k + 1), rel=1e-13), (n, k)
+    assert gauss_legendre(2)[0] == pytest.approx((0.5 - 0.5 / math.sqrt(3.0), 0.5 + 0.5 / math.sqrt(3.0)), rel=1e-15)
+
+
+@pytest.mark.parametrize("dth, L", [(3.0, 1.0), (0.1, 2.0), (-2.5, 0.5)])
+def test_blend_peaks_are_the_bumps_curvature_its_rate_and_their_jerk_measure(dth, L):
+    from controller.paths.waypoints import _blend_peaks
+    # kappa(s) = dth / L * b(s / L), b = 30u^2(1-u)^2: peak b(1/2) = 30/16; kappa' = dth / L^2 * b',
+    # b' = 60u(1-u)(1-2u): peak at u = (3 - sqrt 3)/6, 10/sqrt(3)
+    a = abs(dth)
+    kpk, dkpk, g = _blend_peaks(dth, L)
+    assert kpk == pytest.approx(a * 30.0 / 16.0 / L, rel=1e-15)
+    assert dkpk == pytest.approx(a * 10.0 / math.sqrt(3.0) / L ** 2, rel=1e-12)
+    n = 512 * 40                        # holds the 512 nodes of the grid searched
+    fine = max(math.hypot((a / L * 30 * u * u * (1 - u) ** 2) ** 2, a / L ** 2 * 60 * u * (1 - u) * (1 - 2 * u))
+               for u in (i / n for i in range(n + 1)))
+    # g: the grid's max with a 1e-3 margin, so never below the true max (512 nodes: within 1e-5)
+    assert fine * 1.001 * (1 - 1e-5) <= g <= fine * 1.001 * (1 + 1e-12)
+    if dth == 3.0:     # kappa^2 dominates: the max of hypot(kappa^2, kappa') is kappa_max^2, at u = 1/2 (a node)
+        assert g == pytest.approx((3.0 * 1.875) ** 2 * 1.001, rel=1e-15)
+
+
+def test_wrap_maps_every_angle_into_minus_pi_exclusive_to_pi_inclusive():
+    from controller.paths.base import wrap
+    assert wrap(math.pi) == math.pi and wrap(-math.pi) == math.pi and wrap(0.0) == 0.0
+    for a, want in ((2 * math.pi + 0.5, 0.5), (-2 * math.pi - 0.5, -0.5), (7 * math.pi / 2, -math.pi / 2),
+                    (-3.0, -3.0), (3.0, 3.0), (100.0, 100.0 - 32 * math.pi)):
+        assert wrap(a) == pytest.approx(want, abs=1e-13), a
+
+
+def test_reach_is_the_speed_whose_septic_step_just_fits_the_distance():
+    from controller.paths.waypoints import _reach
+    # a step 0 -> v takes T = max(v S1 / a_t_max, sqrt(v S2 / j_max)) (S1 = 35/16, S2 = 84 sqrt(5)/25,
+    # the peaks of sigma' and sigma''), over T v / 2.  a_t_max = 0.5, j_max = 1, v = 0.25: the jerk
+    # bound rules (sqrt(0.25 S2) = 1.3705 s > 1.09 s)
+    p = ReferenceParams(curve=0, a_t_max=0.5, j_max=1.0)
+    S2 = 84.0 * math.sqrt(5.0) / 25.0
+    S = math.sqrt(0.25 * S2) * 0.25 / 2.0
+    assert _reach(0.0, S, 1.0, p) == pytest.approx(0.25, rel=1e-12)
+    assert _reach(0.0, S, 0.2, p) == 0.2                  # the cap within reach: the cap
+    assert _reach(0.25, S, 0.0, p) == pytest.approx(0.0, abs=1e-12)   # either direction
+    # a distance exactly the step's (the same float operations as the planner's) is within reach
+    from controller.paths.poly import S2 as S2_table
+    assert S2_table == pytest.approx(S2, rel=1e-15)
+    assert _reach(0.25, math.sqrt(0.25 * S2_table) * 0.5 * 0.25, 0.0, p) == 0.0
+
+
+def test_transition_time_is_the_septic_steps_shortest_within_both_bounds():
+    from controller.paths.poly import transition_time
+    S1, S2 = 35.0 / 16.0, 84.0 * math.sqrt(5.0) / 25.0     # peaks of sigma', sigma''
+    assert transition_time(0.0, 0.5, 1.0) == 0.0
+    assert transition_time(1.0, 0.5, 1.0) == pytest.approx(S1 / 0.5, rel=1e-15)          # the rate bound rules
+    assert transition_time(-0.25, 10.0, 4.0) == pytest.approx(math.sqrt(0.25 * S2 / 4.0), rel=1e-15)  # its rate's
+
+
+def test_a_timing_piece_is_the_septic_speed_step_and_an_empty_one_is_left_out():
+    from controller.paths.waypoints import _Timing
+    tm = _Timing()
+    tm.add(0.5, 0.0, 1.0)          # 0 -> 1 m/s in 0.5 s
+    tm.add(0.0, 1.0, 1.0)          # no time: no piece
+    assert len(tm.pieces) == 1 and (tm.t, tm.s) == (0.5, 0.25)
+    # at tau = 1/2: s = v_b T Sigma(1/2), Sigma(1/2) = (7 - 7 + 2.5 - 0.3125) / 32 = 0.068359375;
+    # v = sigma(1/2) = 1/2; a = sigma'(1/2) / T = 2.1875 / 0.5; j = sigma''(1/2) / T^2 = 0
+    assert tm.at(0.25) == pytest.approx((0.5 * 0.068359375, 0.5, 4.375, 0.0), rel=1e-14, abs=1e-14)
+    assert tm.at(0.75) == pytest.approx((0.25, 1.0, 0.0, 0.0), abs=1e-14)   # held at the piece's end
+
+
+def test_peak_is_the_highest_speed_a_straight_can_rise_to_and_fall_from():
+    from controller.paths.waypoints import _peak
+    # 0 -> v -> 0: twice the step 0 -> v, each over T v / 2 with T = sqrt(v S2 / j_max) at v = 0.25
+    # (the jerk bound rules, test_reach_...): S = T v
+    p = ReferenceParams(curve=0, a_t_max=0.5, j_max=1.0)
+    S = math.sqrt(0.25 * 84.0 * math.sqrt(5.0) / 25.0) * 0.25
+    assert _peak(0.0, 0.0, S, 1.0, p) == pytest.approx(0.25, rel=1e-12)
+    assert _peak(0.0, 0.0, S, 0.2, p) == 0.2
+    from controller.paths.poly import S2 as S2_table     # exactly the distance of the cap: the cap
+    assert _peak(0.0, 0.0, math.sqrt(0.25 * S2_table) * 0.5 * 0.25 * 2.0, 0.25, p) == 0.25
+
+
+# --- waypoint legs by hand: straights, collinear waypoints, the corner's distance and speed ----
+
+S2_HAND = 84.0 * math.sqrt(5.0) / 25.0       # peak of sigma'' (at u = (5 - sqrt 5)/10)
+
+
+def _step(dv, p=P):
+    """Time and distance of the septic step 0 -> dv (transition_time's rule, written out)."""
+    T = max(dv * 35.0 / 16.0 / p.a_t_max, math.sqrt(dv * S2_HAND / p.j_max))
+    return T, T * dv / 2.0
+
+
+def test_a_straight_leg_rises_to_cruise_speed_and_a_short_one_to_what_fits():
+    # 3 m at cruise 0.5 m/s (a_t_max 0.5, j_max 1): each step 2.1875 s over 0.546875 m, 3.8125 s between
+    path = make_path(P, waypoints=[[0, 0], [3, 0]])
+    assert path.t_end == pytest.approx(2 * 2.1875 + (3.0 - 2 * 0.546875) / 0.5, rel=1e-12)
+    assert path.sample(path.t_end / 2)[:4] == pytest.approx((1.5, 0.0, 0.5, 0.0), abs=1e-12)
+    # 0.5 m: the peak v with twice the step's distance T v / 2 = 0.5 m, T = sqrt(v S2) (jerk-bound):
+    # v = (0.5 / sqrt(S2))^(2/3) = 0.3217 m/s, the leg 2 T long
+    short = make_path(P, waypoints=[[0, 0], [0.5, 0]])
+    v = (0.5 / math.sqrt(S2_HAND)) ** (2.0 / 3.0)
+    assert short.t_end == pytest.approx(2.0 * math.sqrt(v * S2_HAND), rel=1e-9)
+    assert math.hypot(*short.sample(short.t_end / 2)[2:4]) == pytest.approx(v, rel=1e-9)
+
+
+@pytest.mark.parametrize("with_point, without", [
+    ([[0, 0], [1, 0], [2, 0], [2, 2]], [[0, 0], [2, 0], [2, 2]]),        # collinear before a corner
+    ([[0, 0], [2, 0], [2, 1], [2, 2]], [[0, 0], [2, 0], [2, 2]]),        # and after it
+    ([[0, 0], [1, 0], [2, 0], [3, 0]], [[0, 0], [3, 0]]),                # a straight through two
+])
+def test_a_collinear_waypoint_changes_nothing(with_point, without):
+    a, b = make_path(P, waypoints=with_point), make_path(P, waypoints=without)
+    assert a.t_end == pytest.approx(b.t_end, rel=1e-12)
+    for k in range(101):
+        t = a.t_end * k / 100
+        assert a.sample_full(t) == pytest.approx(b.sample_full(t), abs=1e-9), t
+
+
+def _chord_hand(phi, n=2000):
+    """int_0^1 cos(phi (B(u) - 1/2)) du, B = 10u^3 - 15u^4 + 6u^5, by Simpson's rule (error ~1e-14)."""
+    f = [math.cos(phi * (10 * u ** 3 - 15 * u ** 4 + 6 * u ** 5 - 0.5)) for u in (i / n for i in range(n + 1))]
+    return (f[0] + f[-1] + 4 * sum(f[1:-1:2]) + 2 * sum(f[2:-1:2])) / (3 * n)
+
+
+def _corner(phi, p):
+    """The corner speed of a turn by phi between straights of 4 m: D = blend, L = 2 D cos(phi/2) / chord,
+    kappa = phi/L b, b = 30u^2(1-u)^2; min of cruise, sqrt(a_n / kappa_max), (j / g)^(1/3), omega / kappa_max,
+    sqrt(alpha / kappa'_max), g = max hypot(kappa^2, kappa') with its 1e-3 margin."""
+    L = 2 * p.blend * math.cos(phi / 2) / _chord_hand(phi)
+    kpk, dkpk = phi * 1.875 / L, phi * 10 / math.sqrt(3) / L ** 2
+    n = 512 * 20
+    g = 1.001 * max(math.hypot((phi / L * 30 * u * u * (1 - u) ** 2) ** 2, phi / L ** 2 * 60 * u * (1 - u) * (1 - 2 * u))
+                    for u in (i / n for i in range(n + 1)))
+    bounds = {"cruise": min(p.cruise_speed, p.v_max), "a_n": math.sqrt(p.a_n_max / kpk),
+              "jerk": (p.j_max / g) ** (1 / 3), "omega": p.omega_max / kpk, "alpha": math.sqrt(p.alpha_max / dkpk)}
+    return L, bounds
+
+
+@pytest.mark.parametrize("phi, which, params", [
+    (0.2, "cruise", {}),
+    (math.pi / 2, "a_n", dict(a_n_max=0.05, j_max=50.0, omega_max=50.0, alpha_max=50.0)),
+    (math.pi / 2, "jerk", dict(j_max=0.02, a_n_max=50.0, omega_max=50.0, alpha_max=50.0, a_t_max=5.0)),
+    (math.pi / 2, "omega", dict(omega_max=0.3, a_n_max=50.0, j_max=50.0, alpha_max=50.0)),
+    (math.pi / 2, "alpha", dict(alpha_max=0.3, a_n_max=50.0, j_max=50.0, omega_max=50.0)),
+])
+def test_a_corner_is_taken_at_the_speed_its_tightest_limit_allows(phi, which, params):
+    p = P.replace(**params)
+    L, bounds = _corner(phi, p)
+    assert min(bounds, key=bounds.get) == which and sorted(bounds.values())[1] > 1.05 * bounds[which]
+    path = make_path(p, waypoints=[[0, 0], [4, 0], [4 + 4 * math.cos(phi), 4 * math.sin(phi)]])
+    leg = path.segments[0]
+    assert [q.length for q in leg.pieces] == pytest.approx([4 - p.blend, L, 4 - p.blend], rel=1e-9)
+    # the middle of the blend: heading phi / 2 (B(1/2) = 1/2); the speed is constant through the blend
+    lo, hi = path.t_start, path.t_end
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if path.heading(mid)[0] < phi / 2 else (lo, mid)
+    assert math.hypot(*path.sample(lo)[2:4]) == pytest.approx(bounds[which], rel=1e-5)
+
+
+@pytest.mark.parametrize("pts, D", [
+    ([[0, 0], [4, 0], [4, 4]], 0.5),          # the blend setting
+    ([[0, 0], [0.6, 0], [0.6, 4]], 0.3),      # half the straight before
+    ([[0, 0], [4, 0], [4, 0.6]], 0.3),        # half the straight after
+])
+def test_a_corner_leaves_its_straights_at_most_blend_and_half_of_each_before(pts, D):
+    p = P.replace(kappa_max=50.0)
+    leg = make_path(p, waypoints=pts).segments[0]
+    first = math.hypot(pts[1][0] - pts[0][0], pts[1][1] - pts[0][1])
+    second = math.hypot(pts[2][0] - pts[1][0], pts[2][1] - pts[1][1])
+    L = 2 * D * math.cos(math.pi / 4) / _chord_hand(math.pi / 2)
+    assert [q.length for q in leg.pieces] == pytest.approx([first - D, L, second - D], rel=1e-9, abs=1e-12)
+
+
+def test_a_too_tight_corner_is_refused_with_its_waypoint_turn_and_curvature():
+    L = 2 * 0.5 * math.cos(math.pi / 4) / _chord_hand(math.pi / 2)
+    kpk = math.pi / 2 * 1.875 / L
+    with pytest.raises(PathError) as exc:
+        make_path(P.replace(kappa_max=1.0), waypoints=[[0, 0], [1, 0], [1, 1]])
+    assert str(exc.value) == (f"the corner at waypoint 2 (1.0, 0.0) turns by 90.0 deg within 0.5 m of it: curvature "
+                              f"{kpk:.3g} 1/m > kappa_max = 1.0 1/m. Move the waypoints apart, raise blend or "
+                              "kappa_max, or make it a stop (spin_angle, stop flag)")
+
+
+@pytest.mark.parametrize("pts", [
+    [[0, 0], [10, 0], [10.3, 0.03]],                   # a fast gentle corner 0.15 m before the end
+    [[0, 0], [10, 0], [10.3, 0.03], [10.3, 5]],        # ... and a slow sharp one right after it
+    [[0, 0], [10, 0], [10.3, 0.03], [10.3, 5], [10.6, 5.03]],
+])
+def test_a_leg_brakes_in_time_for_a_slow_corner_or_its_end(pts):
+    # the forward pass alone would leave the gentle corner at cruise speed with 0.15 m to stop in
+    # (0.55 m needed): the reference would run past its geometry
+    p = P.replace(kappa_max=100.0)
+    path = make_path(p, waypoints=pts)
+    for t in _times(path, 2000):
+        f, fp, fm = path.sample_full(t), path.sample_full(t + H), path.sample_full(t - H)
+        for a, b in ((0, 2), (1, 3), (2, 4), (3, 5)):
+            assert (fp[a] - fm[a]) / (2 * H) == pytest.approx(f[b], abs=1e-6), (t, a)
+        v = math.hypot(f[2], f[3])
+        if v > 1e-9:
+            assert abs(f[2] * f[4] + f[3] * f[5]) / v <= p.a_t_max * (1 + 1e-6)
+    assert path.sample_full(path.t_end)[:2] == pytest.approx(pts[-1], abs=1e-9)
+
+
+def test_waypoints_without_stop_flags_are_blended_and_flags_at_the_ends_change_nothing(tmp_path):
+    from controller.paths import waypoint_path
+    ref = make_path(P, waypoints=SQUARE)
+    f = _csv(tmp_path, "x,y\n" + "".join(f"{x},{y}\n" for x, y in SQUARE), "square.csv")
+    for path in (waypoint_path(SQUARE, P), load_path_file(f, P),
+                 make_path(P, waypoints=[SQUARE[0] + [1]] + SQUARE[1:-1] + [SQUARE[-1] + [1]])):
+        assert len(path.segments) == 1 and path.t_end == ref.t_end      # one leg, no stop
+        assert path.sample_full(0.37 * ref.t_end) == ref.sample_full(0.37 * ref.t_end)
+
+
+def test_a_turn_of_exactly_spin_angle_is_blended_and_a_corner_of_exactly_kappa_max_is_taken():
+    from controller.paths.base import wrap
+    from controller.paths.waypoints import _blend_peaks, _chord
+    pts = [[0, 0], [1, 0], [1 + math.cos(1.2), math.sin(1.2)]]
+    turn = wrap(math.atan2(math.sin(1.2), math.cos(1.2)) - math.atan2(0.0, 1.0))   # as the planner finds it
+    assert turn == pytest.approx(1.2, abs=1e-15)
+    assert len(make_path(P.replace(spin_angle=turn), waypoints=pts).segments) == 1
+    assert len(make_path(P.replace(spin_angle=math.nextafter(turn, 0.0)), waypoints=pts).segments) == 3
+    kpk = _blend_peaks(turn, 2.0 * 0.5 * math.cos(0.5 * turn) / _chord(turn))[0]
+    make_path(P.replace(kappa_max=kpk), waypoints=pts)
+    with pytest.raises(PathError, match="corner at waypoint 2"):
+        make_path(P.replace(kappa_max=math.nextafter(kpk, 0.0)), waypoints=pts)
+
+
+@pytest.mark.parametrize("pts, message", [
+    ([[0, 0], [1]], "waypoint 2 = [1] is not a pair of numbers [x, y]"),
+    ([[0, 1], [1, 1], [1, 1]], "waypoint 3 (1.0, 1.0) repeats waypoint 2: consecutive waypoints must differ "
+                               "(to stop or turn on the spot, flag the waypoint)"),
+    ([[1, 1], [1, -1]], None), ([[0, 0], [0, 1e-9]], None),     # (x, y) -> (x, -y) and 1e-9 m are moves
+])
+def test_a_bad_waypoint_is_refused_with_its_number_and_reason(pts, message):
+    from controller.paths import waypoint_path
+    if message is None:
+        assert waypoint_path(pts, P).t_end > 0.0
+        return
+    with pytest.raises(PathError) as exc:
+        waypoint_path(pts, P)
+    assert str(exc.value) == message
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: make_path(ReferenceParams(curve=1), waypoints=[[0, 0], [1, 0]]),
+     "curve = 1 (circle) is a built-in curve: waypoints and a path file need curve = 0 (path)"),
+    (lambda: make_path(ReferenceParams(curve=4), file="r.csv"),
+     "curve = 4 (line) is a built-in curve: waypoints and a path file need curve = 0 (path)"),
+    (lambda: make_path(P), "curve = 0 (path) needs either waypoints or a path file, not neither"),
+    (lambda: make_path(P, waypoints=[[0, 0], [1, 0]], file="r.csv"),
+     "curve = 0 (path) needs either waypoints or a path file, not both"),
+    (lambda: make_path(P, waypoints=[[0, 0], 5]), "waypoint 2 = 5 is not [x, y] or [x, y, stop]"),
+    (lambda: make_path(P, waypoints=[[0, 0], [1, 0, 0, 1]]), "waypoint 2 = [1, 0, 0, 1] is not [x, y] or [x, y, stop]"),
+    (lambda: make_path(P, waypoints=[[0, 0], [1, 0, 2]]), "waypoint 2 = [1, 0, 2]: its stop flag must be 0 or 1"),
+    (lambda: make_path(P, waypoints=[[0, 0, 0], [1, 0, 1]]), None),
+])
+def test_make_path_refuses_a_mismatched_request_whole(call, message):
+    if message is None:
+        assert call().kind == "waypoints"
+        return
+    with pytest.raises(PathError) as exc:
+        call()
+    assert str(exc.value) == message
+
+
+def test_a_path_rests_before_its_start_and_after_its_end_exactly():
+    from controller.paths.base import Segments
+    with pytest.raises(PathError) as exc:
+        Segments([], "waypoints")
+    assert str(exc.value) == "a path needs at least one segment"
+    # a start off the diagonal, heading 0.6435 rad (3-4-5)
+    path = make_path(P, waypoints=[[1.0, 2.0], [4.0, 6.0], [8.0, 6.0]])
+    th0 = math.atan2(4.0, 3.0)
+    assert path.sample_full(path.t_start - 1.0) == pytest.approx((1.0, 2.0, 0, 0, 0, 0, 0, 0, th0, 0, 0), abs=1e-15)
+    ts, pts = _spiral_samples(turns=0.4, T=10.0, n=21)
+    timed = timed_path(ts, pts, LOOSE)
+    for t in (10.0, 11.0):               # at t_end itself too: exact zeros, not the spline's last bits
+        s = timed.sample_full(t)
+        assert s[2:8] == (0.0,) * 6 and s[9:] == (0.0, 0.0)
+
+
+def test_a_timed_path_that_stops_for_an_instant_has_the_tangential_acceleration_of_its_timing():
+    # u(t) = (t - 0.15)^3 + 27 d^3 (d = 0.05 s) sampled exactly: the quartic fits reproduce the cubic, so
+    # at the middle sample u' = u'' = 0 (the reference stands still for an instant) and u''' = 6 m/s3.
+    # There |a_t| is |r_ddot| = |u''| = 0, not the jerk; elsewhere |a_t| peaks at 5.43 m/s2 (the
+    # pieces from and to rest), so a limit of 5.7 m/s2 holds
+    d = 0.05
+    ts = [k * d for k in range(7)]
+    pts = [[((k - 3) * d) ** 3 + 27 * d ** 3, 0.0] for k in range(7)]
+    p = LOOSE.replace(j_max=5000.0, a_t_max=5.7)
+    path = timed_path(ts, pts, p)
+    s = path.sample_full(3 * d)
+    assert s[2:6] == pytest.approx((0.0,) * 4, abs=1e-15) and s[6] == pytest.approx(6.0, rel=1e-12)
+    with pytest.raises(PathError, match="exceeds the tangential acceleration limit"):
+        timed_path(ts, pts, p.replace(a_t_max=5.0))
