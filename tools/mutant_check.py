@@ -20,6 +20,7 @@ import json
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -31,7 +32,11 @@ def open_mutants(prefix: str = "", mutants: Path = MUTANTS):
     """Names of the mutants of the last run that survived or had no test, sorted."""
     out = []
     for meta in sorted(mutants.rglob("*.py.meta")):
-        codes = json.loads(meta.read_text()).get("exit_code_by_key", {})
+        try:
+            codes = json.loads(meta.read_text()).get("exit_code_by_key", {})
+        except json.JSONDecodeError:     # a run still going rewrites it this moment: read it again
+            time.sleep(0.5)
+            codes = json.loads(meta.read_text()).get("exit_code_by_key", {})
         out += [n for n, c in codes.items() if c in OPEN and n.startswith(prefix)]
     return sorted(out)
 
