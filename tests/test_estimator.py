@@ -381,3 +381,254 @@ def test_with_the_rigid_body_terms_d2_is_minus_the_filters_disturbance():
         for j in range(5):
             pl.step(k * H + j * 1e-3, 1e-3, *tau)
     assert min(abs(D[0]), abs(D[1]), abs(D[0] - D[1])) > 0.05      # found, and not the same on both axes
+
+
+# --- the law on the estimates, term by term (Asmc._step_estimated) ------------------------------
+#
+# Every expected value below is computed from the equations, written out with numpy in
+# _hand_estimated (the robot's matrices and the circle from tests/hand_models.py), never
+# by the law's helpers.  The filter is started at the measured P (position and velocity)
+# with est_acc = 0, so its correction moves nothing (innovation 0) and its state is the
+# one given: P = p_m, v_P = v_m, D = EST_D.  Per docs/estimator.md and the docstring of
+# Asmc._step_estimated:
+#
+#   x1 = z_P - p_P, x1_dot = z_P_dot - v_P, x2 = x1_dot + lambda x1                   (8)
+#   a_P(tau) = J M^-1 (tau - B phi_dot) + omega dJ/dtheta phi_dot, phi_dot = J^-1 v_P  (3), item 9
+#   x2_dot = z_P_ddot - (a_P(tau_a) + D) + lambda x1_dot    (the filter's acceleration of P)
+#   D2 = z_P_ddot + lambda x1_dot - a_P(0) - D - F,  F = P x2 (item 11)
+#   estimator = 2: xi1 = x1, xi2 = D1 = -lambda x1, xi2_dot = -lambda x1_dot (notes item 12)
+#   estimator = 1: xi2_dot = -a2 tanh(b (xi1 - x1)) with the observer's state        (16)
+#   s = x2_dot + k2 (x2 + xi2) + k1 x1 + xi2_dot                                      (19)
+#   tau1 = -F - k2 (x2 + xi2) - k1 x1 - xi2_dot                                       (21)
+#   tau_des = M h_w^-1 (tau1 + tau2 over the period), h_w = -J                  (20), item 16
+#   lead: tau_c = tau_a + g (tau_des - tau_a), g = (1 - e^(-h/T_target)) / (1 - e^(-h/T))
+#   then the slew limit on |tau| growth, the torque limit, and the applied mean of the lag.
+
+import hand_models as hmod                                   # noqa: E402
+from controller.asmc import SWITCH_EXPLICIT, SWITCH_IMPLICIT  # noqa: E402
+
+EG = dict(d=0.12, lam=4.0, k1=7.0, k2=13.0, k3=200.0, alpha=60.0, mu=8.0, eps=3.0,
+          a1=150.0, a2=3000.0, b_obs=0.7, est_acc=0, **LAB_SIGMAS)
+EM = Measurement(x=2.9, y=3.95, theta=2.4, x_dot=-1.2, y_dot=0.95, theta_dot=0.35,
+                 x_ddot=-0.2, y_ddot=-0.1, theta_ddot=0.05, phi_dot_R=10.0, phi_dot_L=8.0)
+ET, EH = 3.0, 1e-3
+EST_D = (0.7, -1.1)                  # the filter's disturbance of P, m/s2
+EST_TAU_A = (2.0, -1.5)              # the applied torque as the filter knows it, N.m
+EST_XI = dict(xi1=(0.035, 0.08), xi2=(-0.1, -0.3), tau2=(1.2, -0.8))
+
+
+def _dj_dtheta(theta, d):
+    """d J / d theta of hand_models.jacobian, differentiated by hand."""
+    c, s = math.cos(theta), math.sin(theta)
+    k = hmod.R / (2 * hmod.B_HALF)
+    return np.array([[-s * hmod.R / 2 - d * c * k, -s * hmod.R / 2 + d * c * k],
+                     [c * hmod.R / 2 - d * s * k, c * hmod.R / 2 + d * s * k]])
+
+
+def _a_P(theta, omega, vP, tau, d):
+    """Rigid-body acceleration of P under the wheel torques tau, no slip, no disturbance."""
+    J = hmod.jacobian(theta, d)
+    phi = np.linalg.solve(J, vP)
+    B_phi = hmod.BETA * omega * np.array([phi[1], -phi[0]])
+    return J @ np.linalg.solve(hmod.M, np.asarray(tau, float) - B_phi) + omega * _dj_dtheta(theta, d) @ phi
+
+
+def _slew(u, prev, step):
+    if u * prev < 0:
+        return min(max(u, -step), step)
+    if abs(u) <= abs(prev):
+        return u
+    return min(u, prev + step) if u > prev else max(u, prev - step)
+
+
+def _hand_estimated(o, xi1, xi2, tau2, tau_prev, h=EH, t=ET, m=EM):
+    """Everything Asmc._step_estimated computes at one sample, by hand (the header above)."""
+    g = {**EG, **o}
+    d, lam, k1, k2 = g["d"], g["lam"], g["k1"], g["k2"]
+    th, w = m.theta, m.theta_dot
+    pm, vm, _ = hmod.point_P(m, d)
+    zp, zpd, zpdd = hmod.offset_reference(t, d)
+    x1, x1d = zp - pm, zpd - vm
+    x2 = x1d + lam * x1
+    J = hmod.jacobian(th, d)
+    hw = -J
+    Bm = hmod.BETA * w * np.array([[0.0, 1.0], [-1.0, 0.0]])
+    F = -hw @ np.linalg.solve(hmod.M, Bm @ np.linalg.inv(hw)) @ x2
+    D = np.array(EST_D)
+    ta = np.array(EST_TAU_A)
+    D2 = zpdd + lam * x1d - _a_P(th, w, vm, (0.0, 0.0), d) - D - F
+    x2d = zpdd - (_a_P(th, w, vm, ta, d) + D) + lam * x1d
+    xi1, xi2 = np.array(xi1, float), np.array(xi2, float)
+    if g.get("estimator") == 2:
+        xi1, xi2, xi2d = x1, -lam * x1, -lam * x1d
+    else:
+        xi2d = -g["a2"] * np.tanh(g["b_obs"] * (xi1 - x1))
+    s = x2d + k2 * (x2 + xi2) + k1 * x1 + xi2d
+    tau1 = -F - k2 * (x2 + xi2) - k1 * x1 - xi2d
+    K, alpha = g["eps"] + g["k3"] + g["mu"], g["alpha"]
+    ea = math.exp(-alpha * h)
+    gg = (1 - ea) * K / alpha
+    tau2 = np.array(tau2, float)
+    if g.get("switching", 0) == SWITCH_IMPLICIT:
+        z = ea * tau2 + D2
+        t2 = np.where(np.abs(z) <= gg, -D2, ea * tau2 - gg * np.sign(z))
+        t2_next = t2
+    else:
+        frac = (1 - ea) / (alpha * h)
+        t2 = frac * tau2 - K / alpha * (1 - frac) * np.sign(s)
+        t2_next = ea * tau2 - gg * np.sign(s)
+    tau_des = hmod.M @ np.linalg.solve(hw, tau1 + t2)
+    T, lt = g.get("motor_lag", 0.0), g.get("lag_target", 0.0)
+    tau_c = tau_des
+    if T > 0 and lt < T:
+        gl = (1.0 if lt <= 0 else 1 - math.exp(-h / lt)) / (1 - math.exp(-h / T))
+        tau_c = ta + gl * (tau_des - ta)
+    tau = tau_c.copy()
+    rate = g.get("tau_rate_max", 0.0)
+    if rate > 0:
+        tau = np.array([_slew(tau[i], tau_prev[i], rate * h) for i in (0, 1)])
+    lim = g.get("tau_max", 0.0)
+    if lim > 0:
+        tau = np.clip(tau, -lim, lim)
+    u = np.clip(tau, -lim, lim) if lim > 0 else tau
+    tau_mean = u if T <= 0 else u + (ta - u) * (1 - math.exp(-h / T)) * T / h
+    tau_a_next = u if T <= 0 else u + (ta - u) * math.exp(-h / T)
+    if g.get("anti_windup") and np.any(tau != tau_c):
+        t2_next = hw @ np.linalg.solve(hmod.M, tau_mean) - tau1
+    # the filter's prediction over h with the known acceleration a_P(tau_mean) held
+    acc = _a_P(th, w, vm, tau_mean, d) + D
+    est_p, est_v = pm + h * vm + 0.5 * h * h * acc, vm + h * acc
+    return dict(x1=x1, x1d=x1d, x2=x2, x2d=x2d, D2=D2, xi1=xi1, xi2=xi2, s=s, tau1=tau1,
+                tau_des=tau_des, tau_c=tau_c, tau=tau, t2_next=t2_next, tau_a_next=tau_a_next,
+                est_p=est_p, est_v=est_v)
+
+
+def _estimated_law(o, xi1, xi2, tau2, tau_prev):
+    """An Asmc on the estimator past its first sample: the observer, tau2 and last torque given,
+    the filter at the measured P with the disturbance EST_D and the applied torque EST_TAU_A."""
+    law = Asmc(AsmcParams(**{**EG, **o}))
+    pm, vm, _ = hmod.point_P(EM, EG["d"])
+    st = law.get_state()
+    st.update(started=True, xi1=list(xi1), xi2=list(xi2), tau2=list(tau2), tau=list(tau_prev))
+    st["est"].update(started=True, tau_a=list(EST_TAU_A),
+                     x=[[pm[0], vm[0], EST_D[0]], [pm[1], vm[1], EST_D[1]]])
+    law.set_state(st)
+    return law
+
+
+def _check_step(o, tau_prev=(0.0, 0.0), state=EST_XI):
+    law = _estimated_law(o, tau_prev=tau_prev, **state)
+    e = _hand_estimated(o, tau_prev=tau_prev, **state)
+    tau = law.step(ET, EH, EM, circle_ref(ET))
+    # tolerances: rounding of terms of 1e1..1e3 (m/s2, N.m)
+    assert np.array(law.x2_meas) == pytest.approx(e["x2"], rel=1e-12, abs=1e-12)
+    assert np.array(law.d2_hat) == pytest.approx(e["D2"], rel=1e-9, abs=1e-9)
+    assert np.array([law.diag["s_1"], law.diag["s_2"]]) == pytest.approx(e["s"], rel=1e-9, abs=1e-9)
+    assert np.array([law.diag["xi2_1"], law.diag["xi2_2"]]) == pytest.approx(e["xi2"], rel=1e-12, abs=1e-12)
+    assert np.array(law.tau1) == pytest.approx(e["tau1"], rel=1e-9, abs=1e-9)
+    assert np.array(tau) == pytest.approx(e["tau"], rel=1e-9, abs=1e-9)
+    assert np.array(law.tau2) == pytest.approx(e["t2_next"], rel=1e-9, abs=1e-9)
+    assert np.array(law.est.tau_a) == pytest.approx(e["tau_a_next"], rel=1e-12, abs=1e-12)
+    assert np.array(law.est.position) == pytest.approx(e["est_p"], rel=1e-12, abs=1e-12)
+    assert np.array(law.est.velocity) == pytest.approx(e["est_v"], rel=1e-12, abs=1e-12)
+    return law, e, tau
+
+
+def circle_ref(t):
+    return BUILTIN[CIRCLE](t)
+
+
+def _observer_ramp(g, xi1, xi2, x1, x2, x1d, x2d, h):
+    """(16) over h by classical RK4 with x1, x2 moving at slopes x1d, x2d (0 = held)."""
+    def f(z, tau):
+        e1 = z[:2] - (x1 + x1d * tau)
+        return np.concatenate((z[2:] - g["a1"] * e1 + x2 + x2d * tau, -g["a2"] * np.tanh(g["b_obs"] * e1)))
+    z = np.concatenate((xi1, xi2)).astype(float)
+    k1 = f(z, 0.0)
+    k2 = f(z + h / 2 * k1, h / 2)
+    k3 = f(z + h / 2 * k2, h / 2)
+    k4 = f(z + h * k3, h)
+    z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return z[:2], z[2:]
+
+
+@pytest.mark.parametrize("switching", [SWITCH_EXPLICIT, SWITCH_IMPLICIT])
+def test_estimated_law_with_d1_from_x1_is_eqs_19_to_22_by_hand(switching):
+    """estimator = 2: the observer is replaced by D1 = -lambda x1 (notes item 12), so xi1 = x1,
+    xi2 = -lambda x1 and xi2_dot = -lambda x1_dot; s, tau1, the torque and tau2 by hand, and
+    the observer is not advanced (xi1, xi2 stay the values used)."""
+    law, e, _ = _check_step(dict(estimator=2, switching=switching))
+    assert np.array(law.xi1) == pytest.approx(e["x1"], rel=1e-12)
+    assert np.array(law.xi2) == pytest.approx(-EG["lam"] * e["x1"], rel=1e-12)
+    # the terms the test tells apart: s's x2_dot (the filter's acceleration) and xi2_dot are
+    # of the size of s itself, and both components of every vector differ
+    assert np.min(np.abs(e["x2d"])) > 0.5 and np.min(np.abs(EG["lam"] * e["x1d"])) > 0.1
+    assert abs(e["s"][0] - e["s"][1]) > 1.0
+
+
+@pytest.mark.parametrize("obs_ramp", [0, 1])
+def test_estimated_law_with_observer_16_advances_it_held_or_on_the_ramp(obs_ramp):
+    """estimator = 1: observer (16) on the filter's x1, x2, its xi2_dot in s and tau1; after the
+    sample it is advanced over h by RK4, with x1, x2 held (obs_ramp = 0) or moving at the slopes
+    x1_dot and x2_dot of the sample (obs_ramp = 1)."""
+    o = dict(estimator=1, obs_ramp=obs_ramp)
+    law, e, _ = _check_step(o)
+    zero = np.zeros(2)
+    slopes = (e["x1d"], e["x2d"]) if obs_ramp else (zero, zero)
+    xi1, xi2 = _observer_ramp({**EG, **o}, np.array(EST_XI["xi1"]), np.array(EST_XI["xi2"]),
+                              e["x1"], e["x2"], *slopes, EH)
+    assert np.array(law.xi1) == pytest.approx(xi1, rel=1e-12, abs=1e-15)
+    assert np.array(law.xi2) == pytest.approx(xi2, rel=1e-12, abs=1e-15)
+    # the ramp moves the observer by more than the tolerance: the two cases differ
+    other = _observer_ramp({**EG, **o}, np.array(EST_XI["xi1"]), np.array(EST_XI["xi2"]), e["x1"], e["x2"],
+                           *((zero, zero) if obs_ramp else (e["x1d"], e["x2d"])), EH)
+    assert np.min(np.abs(other[0] - xi1)) > 1e-9 and np.min(np.abs(other[1] - xi2)) > 1e-7
+
+
+def test_estimated_law_leads_the_known_lag_and_limits_the_torques_growth():
+    """motor_lag 50 ms, lag_target 20 ms: the command leads the lag (eq in the header); the
+    slew limit 0.5 N.m/s (below 1: a limit of any size acts) then holds each wheel's growth to
+    0.5 h from the last torque, which here is half the command on each wheel, with its sign."""
+    o = dict(estimator=2, motor_lag=0.05, lag_target=0.02, tau_rate_max=0.5)
+    tau_c = _hand_estimated(o, tau_prev=(0.0, 0.0), **EST_XI)["tau_c"]
+    prev = (0.5 * tau_c[0], 0.25 * tau_c[1])
+    law, e, tau = _check_step(o, tau_prev=prev)
+    step = 0.5 * EH
+    assert np.array(tau) == pytest.approx((prev[0] + math.copysign(step, prev[0]),
+                                           prev[1] + math.copysign(step, prev[1])), rel=1e-12)
+    # the lead is not the desired torque: the lag's own time constant is slower than the target
+    assert np.min(np.abs(e["tau_c"] - e["tau_des"])) > 1.0
+
+
+@pytest.mark.parametrize("anti_windup, tau_max", [(1, 2.0), (0, 2.0), (1, 0.0)])
+def test_estimated_law_back_calculates_tau2_only_when_the_torque_is_limited(anti_windup, tau_max):
+    """Under the torque limit with anti_windup = 1, tau2 becomes what the applied mean of the
+    limited command achieves beyond tau1: h_w M^-1 tau_mean - tau1 (through the lag of 30 ms);
+    without the limit, or without anti-windup, tau2 follows (22) (explicit switching)."""
+    o = dict(estimator=2, motor_lag=0.03, tau_max=tau_max, anti_windup=anti_windup)
+    law, e, tau = _check_step(o)
+    limited = bool(np.any(e["tau"] != e["tau_c"]))
+    assert limited == (tau_max > 0)
+    ea = math.exp(-EG["alpha"] * EH)
+    K = EG["eps"] + EG["k3"] + EG["mu"]
+    by_22 = ea * np.array(EST_XI["tau2"]) - (1 - ea) * K / EG["alpha"] * np.sign(e["s"])
+    if anti_windup and limited:
+        assert np.min(np.abs(np.array(law.tau2) - by_22)) > 1e-3
+    else:
+        assert np.array(law.tau2) == pytest.approx(by_22, rel=1e-12)
+
+
+def test_lead_is_the_desired_torque_when_the_target_is_not_faster_than_the_lag():
+    """lag_target >= motor_lag: no lead (a slower target would need a lag, not a lead): the
+    desired torque, to the bit, at lag_target = motor_lag and beyond; motor_lag = 0: always."""
+    est = PointEstimator(AsmcParams(estimator=2, motor_lag=0.05))
+    est.tau_a = (0.7, 1.9)
+    want = (2.9, -0.3)
+    # tau_a + 1.0 (want - tau_a) is not want in floats here: a lead of gain 1 would show
+    assert 0.7 + (2.9 - 0.7) != 2.9 and 1.9 + (-0.3 - 1.9) != -0.3
+    for target in (0.05, 0.1):
+        assert est.lead(want, EH, target) == want
+    assert est.lead(want, EH, 0.02) != want
+    none = PointEstimator(AsmcParams(estimator=2))
+    none.tau_a = (0.7, 1.9)
+    assert none.lead(want, EH, 0.0) == want and none.lead(want, EH, 0.02) == want
