@@ -632,3 +632,130 @@ def test_lead_is_the_desired_torque_when_the_target_is_not_faster_than_the_lag()
     none = PointEstimator(AsmcParams(estimator=2))
     none.tau_a = (0.7, 1.9)
     assert none.lead(want, EH, 0.0) == want and none.lead(want, EH, 0.02) == want
+
+
+# --- the filter's pieces by hand (Bar-Shalom, Li and Kirubarajan 2001, sec. 6.2) ----------------
+
+from controller.estimator import chain_noise, check_covariances, is_positive_definite  # noqa: E402
+
+
+def test_transition_is_the_integrator_chain_with_zeros_below_the_diagonal():
+    h = 0.1
+    assert transition(3, h) == pytest.approx([1.0, h, h * h / 2, 0.0, 1.0, h, 0.0, 0.0, 1.0], rel=1e-15)
+    F4 = transition(4, h)
+    assert F4[3] == pytest.approx(h ** 3 / 6, rel=1e-15)
+    assert [F4[i * 4 + j] for i in range(4) for j in range(i)] == [0.0] * 6
+
+
+@pytest.mark.parametrize("dist_model", [0, 1])
+def test_process_noise_adds_each_chain_in_its_corner_by_hand(dist_model):
+    """Q of (p, v, D[, D_dot]) over h: white acceleration q_acc on the (p, v) chain,
+    white jerk q_dist on (p, v, D), and (dist_model = 1) q_dist_rate on all four; the
+    chains overlap and add (sec. 6.2: Q_ij = q h^(a+b+1) / (a! b! (a+b+1)))."""
+    qa, qd, qr, h = 0.3, 0.05, 2.0, 0.1
+    p = EstimatorParams(q_acc=qa, q_dist=qd, q_dist_rate=qr, dist_model=dist_model)
+    wna = np.array([[h ** 3 / 3, h ** 2 / 2], [h ** 2 / 2, h]])
+    wnj = np.array([[h ** 5 / 20, h ** 4 / 8, h ** 3 / 6], [h ** 4 / 8, h ** 3 / 3, h ** 2 / 2],
+                    [h ** 3 / 6, h ** 2 / 2, h]])
+    n = 4 if dist_model else 3
+    want = np.zeros((n, n))
+    want[:2, :2] += qa * wna
+    want[:3, :3] += qd * wnj
+    if dist_model:
+        want += qr * np.array([[h ** 7 / 252, h ** 6 / 72, h ** 5 / 30, h ** 4 / 24],
+                               [h ** 6 / 72, h ** 5 / 20, h ** 4 / 8, h ** 3 / 6],
+                               [h ** 5 / 30, h ** 4 / 8, h ** 3 / 3, h ** 2 / 2],
+                               [h ** 4 / 24, h ** 3 / 6, h ** 2 / 2, h]])
+    assert np.array(process_noise(p, h)).reshape(n, n) == pytest.approx(want, rel=1e-12, abs=0.0)
+    assert chain_noise(2, 1.0, h) == pytest.approx(wna.ravel().tolist(), rel=1e-15)
+
+
+def test_predict_axis_is_f_x_plus_g_u_and_f_p_f_transposed_plus_q():
+    h, u = 0.1, 0.7
+    x = (1.0, -0.5, 0.25)
+    P = np.array([[0.4, 0.1, -0.05], [0.1, 0.3, 0.02], [-0.05, 0.02, 0.2]])
+    Q = np.array([[1e-3, 2e-4, 3e-5], [2e-4, 5e-3, 4e-4], [3e-5, 4e-4, 6e-3]])
+    F = np.array([[1.0, h, h * h / 2], [0.0, 1.0, h], [0.0, 0.0, 1.0]])
+    G = np.array([h * h / 2, h, 0.0])
+    xn, Pn = predict_axis(x, P.ravel().tolist(), h, u, Q.ravel().tolist())
+    assert np.array(xn) == pytest.approx(F @ np.array(x) + G * u, rel=1e-15)
+    assert np.array(Pn).reshape(3, 3) == pytest.approx(F @ P @ F.T + Q, rel=1e-14)
+
+
+def test_the_integrated_disturbance_model_starts_and_predicts_four_states():
+    """dist_model = 1: (p, v, D, D_dot) per axis; the start sets D = D_dot = 0 and a
+    prediction carries D_dot into D (D_dot = D'), x+ = F x + G u with F of 4 states."""
+    est = PointEstimator(EstimatorParams(dist_model=1))
+    est.start((1.0, 2.0), (0.5, -0.25))
+    assert est.x == [(1.0, 0.5, 0.0, 0.0), (2.0, -0.25, 0.0, 0.0)]
+    est.x = [(1.0, 0.5, 0.4, 2.0), (2.0, -0.25, 0.0, -1.0)]
+    h, u = 0.1, (0.3, 0.0)
+    est.predict(h, u)
+    for i, (p0, v0, D, R) in enumerate(((1.0, 0.5, 0.4, 2.0), (2.0, -0.25, 0.0, -1.0))):
+        want = (p0 + h * v0 + h * h / 2 * (D + u[i]) + h ** 3 / 6 * R, v0 + h * (D + u[i]) + h * h / 2 * R,
+                D + h * R, R)
+        assert est.x[i] == pytest.approx(want, rel=1e-14)
+
+
+def test_the_accelerometers_variance_holds_the_gyro_noise_of_the_centripetal_term():
+    """r_acc = sigma_acc^2 (1 + d^2) + (2 d omega sigma_omega)^2: correct() weighs the D reading
+    with the omega of the sample.  From the diagonal P0 the D update is scalar:
+    P_DD+ = P_DD r / (P_DD + r), D+ = P_DD / (P_DD + r) z."""
+    p = AsmcParams(estimator=1, **LAB_SIGMAS)
+    d, om = p.d, 5.0
+    r = p.sigma_acc ** 2 * (1 + d * d) + (2 * d * om * p.sigma_omega) ** 2
+    assert (2 * d * om * p.sigma_omega) ** 2 > 1e-3 * r        # the term weighs
+    est = PointEstimator(p)
+    est.start((1.0, 2.0), (0.5, -0.25))
+    est.correct((1.0, 2.0), (0.5, -0.25), (0.8, -0.6), om)
+    P_DD = p.sigma_dist0 ** 2
+    assert est.P[0][8] == pytest.approx(P_DD * r / (P_DD + r), rel=1e-12)
+    assert est.disturbance == pytest.approx((P_DD / (P_DD + r) * 0.8, P_DD / (P_DD + r) * -0.6), rel=1e-12)
+
+
+def test_the_torque_model_clamps_at_a_limit_below_one_newton_metre():
+    est = PointEstimator(AsmcParams(estimator=2, tau_max=0.5))
+    assert est.applied_mean((0.8, -0.9), EH) == (0.5, -0.5)
+    est.advance_torque((0.8, 0.3), EH)
+    assert est.tau_a == (0.5, 0.3)
+
+
+def _spd_edge(n):
+    """A = L L^T with a last pivot of 1e-2 (PD), and A minus 2e-4 at its last diagonal entry
+    (last pivot 1e-4 - 2e-4 < 0: not PD); L's entries mixed in sign and size."""
+    L = np.array([[1.5, 0.0, 0.0, 0.0], [-0.7, 0.8, 0.0, 0.0], [0.4, 1.3, 0.6, 0.0],
+                  [-1.1, 0.5, -0.9, 0.01]])[:n, :n].copy()
+    L[n - 1, n - 1] = 0.01
+    A = L @ L.T
+    B = A.copy()
+    B[n - 1, n - 1] -= 2e-4
+    return A.ravel().tolist(), B.ravel().tolist()
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_is_positive_definite_tells_a_matrix_from_one_just_past_the_edge(n):
+    pd, not_pd = _spd_edge(n)
+    assert is_positive_definite(pd) and not is_positive_definite(not_pd)
+    # an indefinite one with a positive diagonal (only the off-diagonal terms tell)
+    assert not is_positive_definite([1.0, -2.0, -2.0, 1.0]) and not is_positive_definite([1.0, 2.0, 2.0, 1.0])
+
+
+def test_covariance_refusal_message_whole():
+    """Every reason, joined by '; ', after the class's name: the message as the user reads it
+    (the reasons' own words are checked one by one above)."""
+    with pytest.raises(ValueError) as err:
+        check_covariances(EstimatorParams(sigma_pose=0.0, sigma_theta=0.0, sigma_vel=0.0, sigma_omega=0.0,
+                                          sigma_acc=0.0, q_dist=0.0, q_acc=0.0))
+    assert str(err.value) == (
+        "EstimatorParams: covariance not positive definite: "
+        "the position variance sigma_pose^2 + d^2 sigma_theta^2 = 0.0 m2 is not positive "
+        "(sigma_pose and sigma_theta cannot both be 0: a perfect pose leaves the filter nothing to weigh); "
+        "the velocity variance sigma_vel^2 + d^2 sigma_omega^2 = 0.0 m2/s2 is not positive "
+        "(sigma_vel and sigma_omega cannot both be 0); "
+        "the acceleration variance sigma_acc^2 (1 + d^2) = 0.0 m2/s4 is not positive "
+        "(sigma_acc must be > 0, or est_acc = 0); "
+        "the process covariance Q with q_dist = 0.0, q_dist_rate = 1.0, q_acc = 0.0 is not positive definite "
+        "(q_dist must be > 0: a disturbance state without process noise is never re-estimated); "
+        # P0 holds the first measurement's variances (initial_covariance), 0 here as well
+        "the initial covariance P0 with sigma_dist0 = 5.0, sigma_dist_rate0 = 5.0 is not positive definite "
+        "(both must be > 0)")

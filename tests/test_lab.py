@@ -297,3 +297,101 @@ def test_a_restored_plant_keeps_its_sensor_sample_time_and_a_hand_written_state_
     y = c.outputs()
     assert c.t_sample == 1.0
     assert (y[3], y[4]) == (math.floor(1.0 / q) * q, math.floor(-2.0 / q) * q)
+
+
+# --- the lab step against the paper step (Plant._step_lab) ---------------------------------------
+
+def _lockstep(lab, ideal, t0, h, n, taus):
+    """Step two plants side by side from t0; the states after each step."""
+    out = []
+    for pl in (lab, ideal):
+        pl.reset(t0)
+    for k in range(n):
+        t = t0 + k * h
+        lab.step(t, h, *taus)
+        ideal.step(t, h, *taus)
+        out.append((lab.state, ideal.state))
+    return out
+
+
+@pytest.mark.parametrize("onset, t0, h, n_sub", [(1, 1.994, 0.003, 3), (1, 1.5, 0.25, 1), (0, 1.5, 0.25, 1)])
+def test_a_torque_limit_that_never_binds_gives_the_paper_step_substeps_slips_and_impulse(onset, t0, h, n_sub):
+    """A limit of 100 N.m (never reached) puts the plant on its lab path; it must take the
+    paper plant's substeps (h / n_substeps, at t + i h / n), its time-varying slips and
+    disturbance, and the slip impulse (notes item 7) in the same substep: the first whose end
+    passes slip_t_on = 2 s strictly.  At h = 0.25 s from 1.5 s a step ends exactly on the
+    onset: the impulse comes with the next step, not this one."""
+    kw = dict(x0=0.3, y0=-0.2, theta0=0.4, slip_onset=onset, n_substeps=n_sub)
+    lab, ideal = Plant(PlantParams(**kw, tau_limit=100.0)), Plant(PlantParams(**kw))
+    assert not lab.ideal and ideal.ideal
+    steps = _lockstep(lab, ideal, t0, h, 4, (3.0, -1.0))
+    for a, b in steps:
+        assert a == b                         # the same floats
+    assert lab.impulse_done and ideal.impulse_done
+    coarse = Plant(PlantParams(**{**kw, "n_substeps": 1}, tau_limit=100.0))
+    if n_sub > 1:
+        coarse.reset(t0)
+        for k in range(4):
+            coarse.step(t0 + k * h, h, 3.0, -1.0)
+        assert coarse.state != lab.state      # the substeps act
+
+
+def test_the_impulse_comes_in_the_step_after_the_one_that_ends_on_the_onset():
+    """slip_t_on = 2 s, steps of 0.25 s from 1.5 s: the step 1.75 -> 2.0 s ends on the onset
+    and applies no impulse (eq (28) switches on after 2 s); the step from 2.0 s does."""
+    pl = Plant(PlantParams(x0=0.0, y0=0.0, theta0=0.0, slip_onset=1, tau_limit=100.0))
+    pl.reset(1.5)
+    pl.step(1.5, 0.25, 0.0, 0.0)
+    pl.step(1.75, 0.25, 0.0, 0.0)
+    assert not pl.impulse_done
+    pl.step(2.0, 0.25, 0.0, 0.0)
+    assert pl.impulse_done
+
+
+def test_a_motor_lag_at_its_command_crosses_the_slip_impulse_as_the_plain_plant():
+    """The lag path (9 states) takes the impulse on the body's 7 and keeps the lag states:
+    with the lag at its command the body moves as without lag, through the onset."""
+    kw = dict(x0=0.3, y0=-0.2, theta0=0.4, slip_onset=1)
+    lagged, plain = Plant(PlantParams(**kw, motor_lag=0.03)), Plant(PlantParams(**kw))
+    for pl in (lagged, plain):
+        pl.reset(1.994)
+    lagged.tau = (3.0, -1.0)
+    for k in range(4):
+        lagged.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
+        plain.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
+    assert lagged.impulse_done and plain.impulse_done and lagged.tau == (3.0, -1.0)
+    assert lagged.state == pytest.approx(plain.state, rel=1e-13, abs=1e-13)
+    # the impulse changed the wheel speeds (by ~0.1 rad/s, notes item 7): the check above sees it
+    no_jump = Plant(PlantParams(**{**kw, "slip_onset": 0}))
+    no_jump.reset(1.994)
+    for k in range(4):
+        no_jump.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
+    assert abs(no_jump.state[5] - plain.state[5]) > 1e-3
+
+
+@pytest.mark.parametrize("period", [0.0, 0.005])
+def test_encoder_speed_is_the_count_change_over_the_time_since_the_last_sample(period):
+    """From t0 = 1 s, steps of 1 ms: the encoders report (counts now - counts at the last
+    sample) q / (t - t_sample), the time since the last sample (1 ms, or 5 ms with
+    sensor_period = 5 ms)."""
+    cpr = 1024
+    q = 2 * math.pi / cpr
+    pl = Plant(PlantParams(**QUIET, encoder_cpr=cpr, sensor_period=period))
+    pl.set_state({"t": 1.0, "state": [0.0, 0.0, 0.0, 1.0, -2.0, 12.0, -7.0], "tau": [0.0, 0.0],
+                  "impulse_done": True})
+    last = (math.floor(1.0 / q), math.floor(-2.0 / q))
+    n = 5 if period else 1
+    for k in range(n):
+        pl.step(1.0 + k * 1e-3, 1e-3, 0.5, 0.5)
+    now = (math.floor(pl.state[3] / q), math.floor(pl.state[4] / q))
+    y = pl.outputs()
+    dt = n * 1e-3
+    assert now[0] - last[0] >= 1 and now[1] - last[1] <= -1     # counts moved both ways
+    assert y[IDX["phi_dot_R"]] == pytest.approx((now[0] - last[0]) * q / dt, rel=1e-9)
+    assert y[IDX["phi_dot_L"]] == pytest.approx((now[1] - last[1]) * q / dt, rel=1e-9)
+
+
+def test_sensor_saturate_is_a_clamp_and_zero_is_no_limit():
+    from plant.sensors import saturate
+    assert saturate(3.0, 0.0) == 3.0 and saturate(-3.0, 0.0) == -3.0
+    assert saturate(3.0, 2.0) == 2.0 and saturate(-3.0, 2.0) == -2.0 and saturate(1.5, 2.0) == 1.5
