@@ -406,3 +406,19 @@ def test_kanayama_unlimited_integrator_is_forward_euler_to_the_last_bit():
         law.step(k * 1e-3, 1e-3, m._replace(phi_dot_R=6.0 + 0.1 * k, phi_dot_L=3.0 - 0.05 * k), circle(k * 1e-3))
         e_v = (law.diag["e_v_R"], law.diag["e_v_L"])
         assert law.integral == (before[0] + 1e-3 * e_v[0], before[1] + 1e-3 * e_v[1])
+
+
+@pytest.mark.parametrize("aw, want", [(AW_BACK_CALCULATION, ((2.0 - 40.0) / 50.0 + 4e-3, (-2.0 + 10.0) / 50.0 - 1e-3)),
+                                      (AW_CONDITIONAL, (0.1, -0.3)),
+                                      (AW_OFF, (0.1 + 4e-3, -0.3 - 1e-3))])
+def test_kanayama_anti_windup_inside_step_on_both_wheels_by_hand(aw, want):
+    """The command of test_kanayama_command_by_hand, phi_dot_c = (4.25, 3.75), wheels at
+    (0.25, 4.75) rad/s: e_v = (4, -1), K_p e_v = (40, -10); with the integral (0.1, -0.3)
+    tau_c = (45, -25), both beyond the 2 N.m limit.  Back-calculation (AH95 ch. 3): each wheel's
+    integral becomes (tau - K_p e_v) / K_i + h e_v with its own limited torque and error;
+    conditional integration holds both; off integrates both."""
+    ref = (0.1, 0.05, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0)
+    law = Kanayama(KanayamaParams(**GAINS, feedforward=0, tau_max=2.0, anti_windup=aw))
+    law.set_state({"integral": [0.1, -0.3], "tau": [0.0, 0.0], "diag": law.get_state()["diag"]})
+    assert law.step(0.0, 1e-3, meas(wR=0.25, wL=4.75), ref) == (2.0, -2.0)
+    assert law.integral == pytest.approx(want, rel=1e-12)
