@@ -82,6 +82,17 @@ def test_implicit_switching_reaches_s_zero_in_one_step_within_its_reach():
     assert new == pytest.approx(g, abs=0.0)
 
 
+def test_implicit_switching_at_the_edge_of_its_reach_still_lands_on_s_zero():
+    """|ea tau2 + d2| = g exactly: the reaching term reaches s = 0 within the period (sigma =
+    +-1 at the edge of Sgn), so tau2_next + d2 is exactly 0 (Acary and Brogliato 2010), not
+    the rounding of ea tau2 - g sgn: with tau2 = 0.1, d2 = 0.2, ea = 1, 0.1 - (0.1 + 0.2) is
+    -0.20000000000000004."""
+    g = 0.1 + 0.2
+    assert 0.1 - g != -0.2
+    assert implicit_tau2(0.1, 0.2, 1.0, g) + 0.2 == 0.0
+    assert implicit_tau2(-0.1, -0.2, 1.0, g) - 0.2 == 0.0
+
+
 def test_implicit_law_removes_the_discretization_chattering():
     """Paper circle at Tc = 10 ms: the paper law 0.94 m / 58 N.m; implicit + observer ramp."""
     m, _ = metrics(dict(switching=1, obs_ramp=1), 0.010, stop=20.0)

@@ -248,6 +248,8 @@ def test_law_reset_state(cls, names):
     if cls is Asmc:
         assert (law.started, law.xi1, law.xi2, law.tau2) == (False, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
         assert law.filt == (0.0,) * 6
+        # the ESO and pose filter of the variants too: a reset law saves an all-zero state
+        assert law.eso == (0.0,) * 4 and law.pose_f == (0.0,) * 4
 
 
 def test_asmc_state_keys_and_values():
