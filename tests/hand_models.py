@@ -131,6 +131,48 @@ def observer_step(g, xi1, xi2, x1, x2, h):
     return z[:2], z[2:]
 
 
+# --- the law beyond the paper: the rigid-body acceleration of P, the slew limit, the observer's ramp
+
+def dj_dtheta(theta, d):
+    """d J / d theta of jacobian, differentiated by hand."""
+    c, s = math.cos(theta), math.sin(theta)
+    k = R / (2 * B_HALF)
+    return np.array([[-s * R / 2 - d * c * k, -s * R / 2 + d * c * k],
+                     [c * R / 2 - d * s * k, c * R / 2 + d * s * k]])
+
+
+def a_P(theta, omega, vP, tau, d):
+    """Rigid-body acceleration of P under the wheel torques tau, no slip, no disturbance."""
+    J = jacobian(theta, d)
+    phi = np.linalg.solve(J, vP)
+    B_phi = BETA * omega * np.array([phi[1], -phi[0]])
+    return J @ np.linalg.solve(M, np.asarray(tau, float) - B_phi) + omega * dj_dtheta(theta, d) @ phi
+
+
+def slew(u, prev, step):
+    """u with the growth of |u| over one period limited to step; a fall is free; through zero
+    the growth counts from zero (docs/paper-notes.md, "Beyond the paper")."""
+    if u * prev < 0:
+        return min(max(u, -step), step)
+    if abs(u) <= abs(prev):
+        return u
+    return min(u, prev + step) if u > prev else max(u, prev - step)
+
+
+def observer_ramp(g, xi1, xi2, x1, x2, x1d, x2d, h):
+    """(16) over h by classical RK4 with x1, x2 moving at slopes x1d, x2d (0 = held)."""
+    def f(z, tau):
+        e1 = z[:2] - (x1 + x1d * tau)
+        return np.concatenate((z[2:] - g["a1"] * e1 + x2 + x2d * tau, -g["a2"] * np.tanh(g["b_obs"] * e1)))
+    z = np.concatenate((xi1, xi2)).astype(float)
+    k1 = f(z, 0.0)
+    k2 = f(z + h / 2 * k1, h / 2)
+    k3 = f(z + h / 2 * k2, h / 2)
+    k4 = f(z + h * k3, h)
+    z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return z[:2], z[2:]
+
+
 # --- the DOSM (notes item 19) ----------------------------------------------------------
 
 def dosm_commands(x, y, th, ref, g):

@@ -314,3 +314,159 @@ def test_slew_magnitude_by_hand():
     assert slew_magnitude(0.3, 0.4, 0.01) == 0.3                       # a fall is free
     assert slew_magnitude(-2.0, 0.4, 0.01) == -0.01                    # through zero: from zero
     assert slew_magnitude(2.0, 0.0, 0.01) == 0.01
+
+
+@pytest.mark.parametrize("deriv_source", [0, 1])
+def test_options_that_never_act_give_the_papers_law_on_either_derivative_source(deriv_source):
+    """The variant path (_step_variant) with options that cannot act here (a slew limit of
+    1e6 N.m/s: 5e3 N.m per 5 ms, anti-windup without a torque limit) is the paper's law
+    (step) of docs/paper-notes.md items 9-16: the same torques, sliding variables, observer
+    and tau2 over 8 samples of a moving robot, from the velocity/acceleration sensors
+    (deriv_source = 0) or from the pose through the derivative filter and the odometry's
+    yaw rate (deriv_source = 1).  Tolerance: rounding (the two paths order a few sums
+    differently)."""
+    g = dict(deriv_source=deriv_source, d=0.12, lam=4.0, k1=7.0, k2=13.0, a1=150.0, a2=3000.0, b_obs=0.7)
+    paper, variant = Asmc(AsmcParams(**g)), Asmc(AsmcParams(**g, tau_rate_max=1e6, anti_windup=1))
+    assert paper.paper and not variant.paper
+    h = 0.005
+    for k in range(8):
+        t = 1.0 + k * h
+        # a robot moving along a slow arc, its sensors consistent with it, the wheels unequal
+        th = 1.7 + 0.3 * t
+        m = Measurement(4.6 + 0.2 * t, 1.2 - 0.1 * t * t, th, 0.2, -0.2 * t, 0.3, 0.01, -0.2, 0.05,
+                        9.0 + t, 8.0 - t)
+        ta, tb = paper.step(t, h, m, BUILTIN[CIRCLE](t)), variant.step(t, h, m, BUILTIN[CIRCLE](t))
+        assert tb == pytest.approx(ta, rel=1e-12, abs=1e-12)
+        assert max(abs(ta[0]), abs(ta[1])) < 5e3                     # the slew limit never acts
+        for name in ("s_1", "s_2", "xi2_1", "tau2_2"):
+            assert variant.diag[name] == pytest.approx(paper.diag[name], rel=1e-12, abs=1e-12)
+        assert variant.xi1 == pytest.approx(paper.xi1, rel=1e-12) and variant.tau2 == pytest.approx(paper.tau2)
+        assert variant.filt == pytest.approx(paper.filt, rel=1e-12, abs=1e-12)
+
+
+# --- the acceleration-free variant term by term (Asmc._step_variant, accel_source = 1) -----------
+#
+# Expected values from the equations (docs/paper-notes.md "Beyond the paper"), with numpy and
+# tests/hand_models.py, never the law's helpers:
+#   ESO of x2 (both poles at z = e^(-bw h)): e = x2 - x2_hat, x2_hat += (1 - z^2) e,
+#   D2_hat += (1 - z)^2 / h e; x2_dot = F + E tau_prev + D2_hat, E tau = h_w M^-1 tau;
+#   after the torque: x2_hat += h (F + E tau + D2_hat).  F = P x2 (notes item 11).
+
+import hand_models as hmod  # noqa: E402
+
+VG = dict(d=0.12, lam=4.0, k1=7.0, k2=13.0, k3=200.0, alpha=60.0, mu=8.0, eps=3.0,
+          a1=150.0, a2=3000.0, b_obs=0.7, eso_bw=80.0)
+VM = Measurement(x=2.9, y=3.95, theta=2.4, x_dot=-1.2, y_dot=0.95, theta_dot=0.35,
+                 x_ddot=-0.2, y_ddot=-0.1, theta_ddot=0.05, phi_dot_R=10.0, phi_dot_L=8.0)
+VT, VH = 3.0, 2e-3
+V_STATE = dict(xi1=(0.035, 0.08), xi2=(-0.1, -0.3), tau2=(1.2, -0.8), tau=(3.0, 2.5),
+               eso=(0.25, 0.3, -0.6, 0.9))
+
+
+def _hand_variant(o, st=V_STATE, m=VM, t=VT, h=VH):
+    g = {**VG, **o}
+    d, lam, k1, k2 = g["d"], g["lam"], g["k1"], g["k2"]
+    pm, vm, _ = hmod.point_P(m, d)
+    zp, zpd, _ = hmod.offset_reference(t, d)
+    x1, x1d = zp - pm, zpd - vm
+    x2 = x1d + lam * x1
+    z = math.exp(-g["eso_bw"] * h)
+    e = x2 - np.array(st["eso"][:2])
+    x2_hat = np.array(st["eso"][:2]) + (1 - z * z) * e
+    D2 = np.array(st["eso"][2:]) + (1 - z) ** 2 / h * e
+    if g.get("x2_source"):
+        x2 = x2_hat
+        x1d = x2 - lam * x1
+    hw = -hmod.jacobian(m.theta, d)
+    Bm = hmod.BETA * m.theta_dot * np.array([[0.0, 1.0], [-1.0, 0.0]])
+    F = -hw @ np.linalg.solve(hmod.M, Bm @ np.linalg.inv(hw)) @ x2
+    x2d = F + hw @ np.linalg.solve(hmod.M, np.array(st["tau"])) + D2
+    xi1, xi2 = np.array(st["xi1"]), np.array(st["xi2"])
+    xi2d = -g["a2"] * np.tanh(g["b_obs"] * (xi1 - x1))
+    s = x2d + k2 * (x2 + xi2) + k1 * x1 + xi2d
+    tau1 = -F - k2 * (x2 + xi2) - k1 * x1 - xi2d
+    K, alpha = g["eps"] + g["k3"] + g["mu"], g["alpha"]
+    ea = math.exp(-alpha * h)
+    frac = (1 - ea) / (alpha * h)
+    t2 = frac * np.array(st["tau2"]) - K / alpha * (1 - frac) * np.sign(s)
+    t2_next = ea * np.array(st["tau2"]) - (1 - ea) * K / alpha * np.sign(s)
+    tau_c = hmod.M @ np.linalg.solve(hw, tau1 + t2)
+    rate = g.get("tau_rate_max", 0.0)
+    tau = np.array([hmod.slew(tau_c[i], st["tau"][i], rate * h) for i in (0, 1)]) if rate > 0 else tau_c
+    slopes = (x1d, x2d) if g.get("obs_ramp") else (np.zeros(2), np.zeros(2))
+    xi1n, xi2n = hmod.observer_ramp(g, xi1, xi2, x1, x2, *slopes, h)
+    x2_hat_next = x2_hat + h * (F + hw @ np.linalg.solve(hmod.M, tau) + D2)
+    return dict(x1=x1, x2=x2, D2=D2, s=s, tau1=tau1, tau_c=tau_c, tau=tau, t2_next=t2_next,
+                xi1=xi1n, xi2=xi2n, eso=np.concatenate((x2_hat_next, D2)))
+
+
+def _variant_law(o, st=V_STATE):
+    law = Asmc(AsmcParams(**VG, accel_source=1, **o))
+    s = law.get_state()
+    s.update(started=True, **{k: list(v) for k, v in st.items()})
+    law.set_state(s)
+    return law
+
+
+@pytest.mark.parametrize("x2_source", [0, 1])
+def test_eso_variant_by_hand_with_slew_limit_and_observer_ramp(x2_source):
+    """accel_source = 1 (x2_dot from the ESO: no accelerometer read), the observer on the ramp,
+    the slew limit 0.5 N.m/s (below 1: a limit of any size acts) from a last torque of
+    (3, 2.5) N.m; x2_source = 1 acts on the ESO's x2.  Tolerance: rounding."""
+    o = dict(obs_ramp=1, tau_rate_max=0.5, x2_source=x2_source)
+    law = _variant_law(o)
+    e = _hand_variant(o)
+    tau = law.step(VT, VH, VM, BUILTIN[CIRCLE](VT))
+    assert np.array(law.d2_hat) == pytest.approx(e["D2"], rel=1e-12)
+    assert np.array(law.x2_used) == pytest.approx(e["x2"], rel=1e-12)
+    assert np.array([law.diag["s_1"], law.diag["s_2"]]) == pytest.approx(e["s"], rel=1e-9)
+    assert np.array(law.tau1) == pytest.approx(e["tau1"], rel=1e-9)
+    assert np.array(tau) == pytest.approx(e["tau"], rel=1e-12)
+    assert np.all(np.abs(e["tau"] - e["tau_c"]) > 1e-3)            # the slew limit acted on both
+    assert np.array(law.tau2) == pytest.approx(e["t2_next"], rel=1e-12)
+    assert np.array(law.xi1) == pytest.approx(e["xi1"], rel=1e-12)
+    assert np.array(law.xi2) == pytest.approx(e["xi2"], rel=1e-12)
+    assert np.array(law.eso) == pytest.approx(e["eso"], rel=1e-12)
+    # the accelerometer is not read: another acceleration gives the same torque
+    other = _variant_law(o)
+    assert other.step(VT, VH, VM._replace(x_ddot=5.0, y_ddot=-4.0, theta_ddot=3.0), BUILTIN[CIRCLE](VT)) == tau
+
+
+def test_eso_variant_first_sample_starts_the_eso_at_x2_with_no_disturbance_and_xi2_at_zero():
+    """First sample: x2_hat = x2, D2_hat = 0 (so x2_dot = F + E tau_prev = F, tau_prev = 0), the
+    observer at xi1 = x1 and, with xi2_init = 1, xi2 = 0; after the torque the ESO predicts
+    x2_hat + h (F + E tau)."""
+    law = Asmc(AsmcParams(**VG, accel_source=1, xi2_init=1))
+    st = dict(V_STATE, tau=(0.0, 0.0), xi2=(0.0, 0.0), tau2=(0.0, 0.0))
+    pm, vm, _ = hmod.point_P(VM, VG["d"])
+    zp, zpd, _ = hmod.offset_reference(VT, VG["d"])
+    x1 = zp - pm
+    x2 = zpd - vm + VG["lam"] * x1
+    st.update(xi1=tuple(x1), eso=(x2[0], x2[1], 0.0, 0.0))
+    e = _hand_variant({}, st=st)
+    tau = law.step(VT, VH, VM, BUILTIN[CIRCLE](VT))
+    assert law.d2_hat == (0.0, 0.0)
+    assert (law.diag["xi2_1"], law.diag["xi2_2"]) == (0.0, 0.0)
+    assert np.array(tau) == pytest.approx(e["tau"], rel=1e-12)
+    assert np.array(law.eso) == pytest.approx(e["eso"], rel=1e-12)
+
+
+def test_pose_filter_predicts_with_the_mean_velocity_and_corrects_toward_the_measurement():
+    """t_pose_filter = 20 ms: the first sample starts the filter at the measured P; the next
+    predicts p + h (v_prev + v)/2 and moves toward the measurement by 1 - e^(-h/T)."""
+    law = Asmc(AsmcParams(**VG, t_pose_filter=0.02))
+    d, h = VG["d"], 0.005
+    m0 = VM
+    m1 = VM._replace(x=VM.x + 0.01, y=VM.y - 0.004, x_dot=-1.1, theta=2.41)
+    p0, v0, _ = hmod.point_P(m0, d)
+    p1, v1, _ = hmod.point_P(m1, d)
+    for k, m in enumerate((m0, m1)):
+        law.step(VT + k * h, h, m, BUILTIN[CIRCLE](VT + k * h))
+        zp = hmod.offset_reference(VT + k * h, d)[0]
+        used = zp - np.array([law.diag["e_P_x"], law.diag["e_P_y"]])
+        if k == 0:
+            assert used == pytest.approx(p0, rel=1e-12)
+    pred = p0 + 0.5 * h * (v0 + v1)
+    want = pred + (1 - math.exp(-h / 0.02)) * (p1 - pred)
+    assert used == pytest.approx(want, rel=1e-12)
+    assert np.min(np.abs(want - p1)) > 1e-4                 # the filter is not the measurement

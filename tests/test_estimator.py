@@ -417,30 +417,6 @@ EST_TAU_A = (2.0, -1.5)              # the applied torque as the filter knows it
 EST_XI = dict(xi1=(0.035, 0.08), xi2=(-0.1, -0.3), tau2=(1.2, -0.8))
 
 
-def _dj_dtheta(theta, d):
-    """d J / d theta of hand_models.jacobian, differentiated by hand."""
-    c, s = math.cos(theta), math.sin(theta)
-    k = hmod.R / (2 * hmod.B_HALF)
-    return np.array([[-s * hmod.R / 2 - d * c * k, -s * hmod.R / 2 + d * c * k],
-                     [c * hmod.R / 2 - d * s * k, c * hmod.R / 2 + d * s * k]])
-
-
-def _a_P(theta, omega, vP, tau, d):
-    """Rigid-body acceleration of P under the wheel torques tau, no slip, no disturbance."""
-    J = hmod.jacobian(theta, d)
-    phi = np.linalg.solve(J, vP)
-    B_phi = hmod.BETA * omega * np.array([phi[1], -phi[0]])
-    return J @ np.linalg.solve(hmod.M, np.asarray(tau, float) - B_phi) + omega * _dj_dtheta(theta, d) @ phi
-
-
-def _slew(u, prev, step):
-    if u * prev < 0:
-        return min(max(u, -step), step)
-    if abs(u) <= abs(prev):
-        return u
-    return min(u, prev + step) if u > prev else max(u, prev - step)
-
-
 def _hand_estimated(o, xi1, xi2, tau2, tau_prev, h=EH, t=ET, m=EM):
     """Everything Asmc._step_estimated computes at one sample, by hand (the header above)."""
     g = {**EG, **o}
@@ -456,8 +432,8 @@ def _hand_estimated(o, xi1, xi2, tau2, tau_prev, h=EH, t=ET, m=EM):
     F = -hw @ np.linalg.solve(hmod.M, Bm @ np.linalg.inv(hw)) @ x2
     D = np.array(EST_D)
     ta = np.array(EST_TAU_A)
-    D2 = zpdd + lam * x1d - _a_P(th, w, vm, (0.0, 0.0), d) - D - F
-    x2d = zpdd - (_a_P(th, w, vm, ta, d) + D) + lam * x1d
+    D2 = zpdd + lam * x1d - hmod.a_P(th, w, vm, (0.0, 0.0), d) - D - F
+    x2d = zpdd - (hmod.a_P(th, w, vm, ta, d) + D) + lam * x1d
     xi1, xi2 = np.array(xi1, float), np.array(xi2, float)
     if g.get("estimator") == 2:
         xi1, xi2, xi2d = x1, -lam * x1, -lam * x1d
@@ -486,7 +462,7 @@ def _hand_estimated(o, xi1, xi2, tau2, tau_prev, h=EH, t=ET, m=EM):
     tau = tau_c.copy()
     rate = g.get("tau_rate_max", 0.0)
     if rate > 0:
-        tau = np.array([_slew(tau[i], tau_prev[i], rate * h) for i in (0, 1)])
+        tau = np.array([hmod.slew(tau[i], tau_prev[i], rate * h) for i in (0, 1)])
     lim = g.get("tau_max", 0.0)
     if lim > 0:
         tau = np.clip(tau, -lim, lim)
@@ -496,7 +472,7 @@ def _hand_estimated(o, xi1, xi2, tau2, tau_prev, h=EH, t=ET, m=EM):
     if g.get("anti_windup") and np.any(tau != tau_c):
         t2_next = hw @ np.linalg.solve(hmod.M, tau_mean) - tau1
     # the filter's prediction over h with the known acceleration a_P(tau_mean) held
-    acc = _a_P(th, w, vm, tau_mean, d) + D
+    acc = hmod.a_P(th, w, vm, tau_mean, d) + D
     est_p, est_v = pm + h * vm + 0.5 * h * h * acc, vm + h * acc
     return dict(x1=x1, x1d=x1d, x2=x2, x2d=x2d, D2=D2, xi1=xi1, xi2=xi2, s=s, tau1=tau1,
                 tau_des=tau_des, tau_c=tau_c, tau=tau, t2_next=t2_next, tau_a_next=tau_a_next,
@@ -538,20 +514,6 @@ def circle_ref(t):
     return BUILTIN[CIRCLE](t)
 
 
-def _observer_ramp(g, xi1, xi2, x1, x2, x1d, x2d, h):
-    """(16) over h by classical RK4 with x1, x2 moving at slopes x1d, x2d (0 = held)."""
-    def f(z, tau):
-        e1 = z[:2] - (x1 + x1d * tau)
-        return np.concatenate((z[2:] - g["a1"] * e1 + x2 + x2d * tau, -g["a2"] * np.tanh(g["b_obs"] * e1)))
-    z = np.concatenate((xi1, xi2)).astype(float)
-    k1 = f(z, 0.0)
-    k2 = f(z + h / 2 * k1, h / 2)
-    k3 = f(z + h / 2 * k2, h / 2)
-    k4 = f(z + h * k3, h)
-    z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return z[:2], z[2:]
-
-
 @pytest.mark.parametrize("switching", [SWITCH_EXPLICIT, SWITCH_IMPLICIT])
 def test_estimated_law_with_d1_from_x1_is_eqs_19_to_22_by_hand(switching):
     """estimator = 2: the observer is replaced by D1 = -lambda x1 (notes item 12), so xi1 = x1,
@@ -575,12 +537,12 @@ def test_estimated_law_with_observer_16_advances_it_held_or_on_the_ramp(obs_ramp
     law, e, _ = _check_step(o)
     zero = np.zeros(2)
     slopes = (e["x1d"], e["x2d"]) if obs_ramp else (zero, zero)
-    xi1, xi2 = _observer_ramp({**EG, **o}, np.array(EST_XI["xi1"]), np.array(EST_XI["xi2"]),
+    xi1, xi2 = hmod.observer_ramp({**EG, **o}, np.array(EST_XI["xi1"]), np.array(EST_XI["xi2"]),
                               e["x1"], e["x2"], *slopes, EH)
     assert np.array(law.xi1) == pytest.approx(xi1, rel=1e-12, abs=1e-15)
     assert np.array(law.xi2) == pytest.approx(xi2, rel=1e-12, abs=1e-15)
     # the ramp moves the observer by more than the tolerance: the two cases differ
-    other = _observer_ramp({**EG, **o}, np.array(EST_XI["xi1"]), np.array(EST_XI["xi2"]), e["x1"], e["x2"],
+    other = hmod.observer_ramp({**EG, **o}, np.array(EST_XI["xi1"]), np.array(EST_XI["xi2"]), e["x1"], e["x2"],
                            *((zero, zero) if obs_ramp else (e["x1d"], e["x2d"])), EH)
     assert np.min(np.abs(other[0] - xi1)) > 1e-9 and np.min(np.abs(other[1] - xi2)) > 1e-7
 
