@@ -369,7 +369,7 @@ def _hand_variant(o, st=V_STATE, m=VM, t=VT, h=VH):
     pm, vm, _ = hmod.point_P(m, d)
     zp, zpd, _ = hmod.offset_reference(t, d)
     x1, x1d = zp - pm, zpd - vm
-    x2 = x1d + lam * x1
+    x2 = x2_meas = x1d + lam * x1
     z = math.exp(-g["eso_bw"] * h)
     e = x2 - np.array(st["eso"][:2])
     x2_hat = np.array(st["eso"][:2]) + (1 - z * z) * e
@@ -396,7 +396,7 @@ def _hand_variant(o, st=V_STATE, m=VM, t=VT, h=VH):
     slopes = (x1d, x2d) if g.get("obs_ramp") else (np.zeros(2), np.zeros(2))
     xi1n, xi2n = hmod.observer_ramp(g, xi1, xi2, x1, x2, *slopes, h)
     x2_hat_next = x2_hat + h * (F + hw @ np.linalg.solve(hmod.M, tau) + D2)
-    return dict(x1=x1, x2=x2, D2=D2, s=s, tau1=tau1, tau_c=tau_c, tau=tau, t2_next=t2_next,
+    return dict(x1=x1, x2=x2, x2_meas=x2_meas, D2=D2, s=s, tau1=tau1, tau_c=tau_c, tau=tau, t2_next=t2_next,
                 xi1=xi1n, xi2=xi2n, eso=np.concatenate((x2_hat_next, D2)))
 
 
@@ -419,6 +419,7 @@ def test_eso_variant_by_hand_with_slew_limit_and_observer_ramp(x2_source):
     tau = law.step(VT, VH, VM, BUILTIN[CIRCLE](VT))
     assert np.array(law.d2_hat) == pytest.approx(e["D2"], rel=1e-12)
     assert np.array(law.x2_used) == pytest.approx(e["x2"], rel=1e-12)
+    assert np.array(law.x2_meas) == pytest.approx(e["x2_meas"], rel=1e-12)
     assert np.array([law.diag["s_1"], law.diag["s_2"]]) == pytest.approx(e["s"], rel=1e-9)
     assert np.array(law.tau1) == pytest.approx(e["tau1"], rel=1e-9)
     assert np.array(tau) == pytest.approx(e["tau"], rel=1e-12)

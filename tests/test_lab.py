@@ -395,3 +395,9 @@ def test_sensor_saturate_is_a_clamp_and_zero_is_no_limit():
     from plant.sensors import saturate
     assert saturate(3.0, 0.0) == 3.0 and saturate(-3.0, 0.0) == -3.0
     assert saturate(3.0, 2.0) == 2.0 and saturate(-3.0, 2.0) == -2.0 and saturate(1.5, 2.0) == 1.5
+
+
+def test_a_fresh_plant_without_encoders_saves_zero_counts():
+    """The sensors' saved state of a fresh plant (FMU state, a study's restart): no encoder,
+    no count (the counts are read only with encoder_cpr > 0, and start at the pose then)."""
+    assert Plant(PlantParams()).get_state()["sensors"]["counts"] == [0, 0]

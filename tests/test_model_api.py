@@ -84,6 +84,8 @@ def test_allowed_range_text(meta, text):
     (3.5, {"hi": 3.0}, "x = 3.5 is out of range: must be a finite number in (-inf, 3.0]"),
     (0.0, {"lo": 0.0, "lo_open": True}, "x = 0.0 is out of range: must be a finite number in (0.0, inf)"),
     (-0.5, {"lo": 0.0}, "x = -0.5 is out of range: must be a finite number in [0.0, inf)"),
+    # an int beyond the double range (float() overflows): out of range, with the range
+    (10 ** 400, {"lo": 0.0}, f"x = {10 ** 400!r} is out of range: must be a finite number in [0.0, inf)"),
     (2, {"choices": {0: "off", 1: "on"}}, "x = 2 is not allowed: must be one of 0 (off), 1 (on)"),
     (1.0, {"choices": {0: "off", 1: "on"}}, "x = 1.0 is not allowed: must be one of 0 (off), 1 (on)"),
     (False, {"choices": {0: "off", 1: "on"}}, "x = False is not allowed: must be one of 0 (off), 1 (on)"),
@@ -98,6 +100,25 @@ def test_check_value_messages(value, meta, msg):
 ])
 def test_check_value_accepts(value, meta):
     assert check_value("x", value, meta) is None
+
+
+def test_a_new_params_class_is_checked_from_its_first_instance_and_its_fields_listed_once():
+    """A class the process has not seen: its first instance already validates every field
+    (the field list is built on that first use), and the list is then kept per class."""
+    from plant.params import _checked_fields
+
+    @dataclass(frozen=True)
+    class Box(Params):
+        w: float = param(1.0, "m", "width", lo=0.0, lo_open=True)
+        n: int = param(2, "1", "count", lo=1, integer=True)
+
+    with pytest.raises(ValueError) as err:
+        Box(w=-1.0)
+    assert str(err.value) == "Box: w = -1.0 is out of range: must be a finite number in (0.0, inf)"
+    b = Box(w=2)
+    assert (b.w, type(b.w), b.n) == (2.0, float, 2)
+    listed = _checked_fields(Box)
+    assert [name for name, _ in listed] == ["w", "n"] and _checked_fields(Box) is listed
 
 
 def test_invalid_value_message_names_the_class():
