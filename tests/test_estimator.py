@@ -721,3 +721,21 @@ def test_covariance_refusal_message_whole():
         # P0 holds the first measurement's variances (initial_covariance), 0 here as well
         "the initial covariance P0 with sigma_dist0 = 5.0, sigma_dist_rate0 = 5.0 is not positive definite "
         "(both must be > 0)")
+
+
+def test_noise_variances_of_p_by_hand():
+    """P = M + d [cos, sin]: r_pos = s_pose^2 + (d s_theta)^2, r_vel = s_vel^2 + (d s_omega)^2,
+    r_acc = s_acc^2 (1 + d^2) + (2 d omega s_omega)^2; without a d (the filter's own
+    parameters) the point is M itself."""
+    kw = dict(sigma_pose=0.003, sigma_theta=0.02, sigma_vel=0.05, sigma_omega=0.4, sigma_acc=0.2)
+    p = AsmcParams(estimator=1, d=0.5, **kw)
+    assert noise_variances(p, 3.0) == pytest.approx((0.003 ** 2 + 0.01 ** 2, 0.05 ** 2 + 0.2 ** 2,
+                                                     0.04 * 1.25 + 1.2 ** 2), rel=1e-12)
+    assert noise_variances(EstimatorParams(**kw), 3.0) == pytest.approx((0.003 ** 2, 0.05 ** 2, 0.04), rel=1e-12)
+
+
+def test_initial_covariance_of_the_integrated_disturbance_by_hand():
+    p = EstimatorParams(dist_model=1, sigma_dist0=2.0, sigma_dist_rate0=3.0, **LAB_SIGMAS)
+    r_pos, r_vel, _ = noise_variances(p)
+    want = np.diag([r_pos, r_vel, 4.0, 9.0])
+    assert np.array(initial_covariance(p)).reshape(4, 4) == pytest.approx(want, rel=1e-15)

@@ -401,3 +401,53 @@ def test_a_fresh_plant_without_encoders_saves_zero_counts():
     """The sensors' saved state of a fresh plant (FMU state, a study's restart): no encoder,
     no count (the counts are read only with encoder_cpr > 0, and start at the pose then)."""
     assert Plant(PlantParams()).get_state()["sensors"]["counts"] == [0, 0]
+
+
+def test_each_noisy_channel_adds_sigma_times_its_own_standard_normal_draw():
+    """One N(0, 1) draw per channel of NOISY, in its order, from random.Random(noise_seed),
+    scaled by the channel's sigma and added to the truth (channels with sigma 0 draw too and
+    keep the truth: plant/sensors.py's docstring)."""
+    import random
+    p = PlantParams(sigma_pose=0.01, sigma_theta=0.0, sigma_vel=0.05, sigma_omega=0.02, sigma_acc=0.3,
+                    noise_seed=11)
+    s = Sensors(p)
+    truth = [0.1 * (k + 1) for k in range(len(OUTPUT_NAMES))]
+    s.reset(truth)
+    rng = random.Random(11)
+    draws = [rng.gauss(0.0, 1.0) for _ in NOISY]
+    y = s.measure(truth, 1e-3)
+    for (name, i, field), n in zip(NOISY, draws):
+        assert y[i] == truth[i] + getattr(p, field) * n, name
+    assert y[2] == truth[2]                                # sigma_theta = 0: the truth
+
+
+def test_encoders_read_zero_speed_at_the_first_sample_and_count_from_the_pose_at_reset():
+    """At the first sample (h None) there is no count difference yet: the speeds read 0.  The
+    counts start at the wheel angles at reset (1 rad and -2 rad here), so a second reading at
+    the same angles is 0 rad/s too."""
+    cpr = 1024
+    q = 2 * math.pi / cpr
+    s = Sensors(PlantParams(encoder_cpr=cpr))
+    truth = [0.0] * len(OUTPUT_NAMES)
+    truth[IDX["phi_R"]], truth[IDX["phi_L"]], truth[IDX["phi_dot_R"]] = 1.0, -2.0, 7.0
+    s.reset(truth)
+    y = s.measure(truth, None)
+    assert (y[IDX["phi_dot_R"]], y[IDX["phi_dot_L"]]) == (0.0, 0.0)
+    assert (y[IDX["phi_R"]], y[IDX["phi_L"]]) == (math.floor(1.0 / q) * q, math.floor(-2.0 / q) * q)
+    s.reset(truth)
+    y = s.measure(truth, 1e-3)
+    assert (y[IDX["phi_dot_R"]], y[IDX["phi_dot_L"]]) == (0.0, 0.0)
+
+
+def test_ideal_sensors_with_a_sample_period_hold_the_truth_of_the_last_sample():
+    """sensor_period = 5 ms with noise-free sensors is still a lab plant (any period > 0):
+    between samples the outputs hold the truth of the last sample while the robot moves."""
+    pl = Plant(PlantParams(**QUIET, sensor_period=0.005))
+    assert not pl.ideal
+    xs, truth = [], []
+    for k in range(6):
+        pl.step(k * 1e-3, 1e-3, 2.0, 2.0)
+        xs.append(pl.outputs()[IDX["x"]])
+        truth.append(pl.state[0])
+    assert xs[:4] == [0.0] * 4 and truth[3] > 0.0          # held at the start's x = 0
+    assert xs[4] == truth[4] and xs[5] == truth[4]          # the sample at 5 ms, then held
