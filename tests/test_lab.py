@@ -297,3 +297,157 @@ def test_a_restored_plant_keeps_its_sensor_sample_time_and_a_hand_written_state_
     y = c.outputs()
     assert c.t_sample == 1.0
     assert (y[3], y[4]) == (math.floor(1.0 / q) * q, math.floor(-2.0 / q) * q)
+
+
+# --- the lab step against the paper step (Plant._step_lab) ---------------------------------------
+
+def _lockstep(lab, ideal, t0, h, n, taus):
+    """Step two plants side by side from t0; the states after each step."""
+    out = []
+    for pl in (lab, ideal):
+        pl.reset(t0)
+    for k in range(n):
+        t = t0 + k * h
+        lab.step(t, h, *taus)
+        ideal.step(t, h, *taus)
+        out.append((lab.state, ideal.state))
+    return out
+
+
+@pytest.mark.parametrize("onset, t0, h, n_sub", [(1, 1.994, 0.003, 3), (1, 1.5, 0.25, 1), (0, 1.5, 0.25, 1)])
+def test_a_torque_limit_that_never_binds_gives_the_paper_step_substeps_slips_and_impulse(onset, t0, h, n_sub):
+    """A limit of 100 N.m (never reached) puts the plant on its lab path; it must take the
+    paper plant's substeps (h / n_substeps, at t + i h / n), its time-varying slips and
+    disturbance, and the slip impulse (notes item 7) in the same substep: the first whose end
+    passes slip_t_on = 2 s strictly.  At h = 0.25 s from 1.5 s a step ends exactly on the
+    onset: the impulse comes with the next step, not this one."""
+    kw = dict(x0=0.3, y0=-0.2, theta0=0.4, slip_onset=onset, n_substeps=n_sub)
+    lab, ideal = Plant(PlantParams(**kw, tau_limit=100.0)), Plant(PlantParams(**kw))
+    assert not lab.ideal and ideal.ideal
+    steps = _lockstep(lab, ideal, t0, h, 4, (3.0, -1.0))
+    for a, b in steps:
+        assert a == b                         # the same floats
+    assert lab.impulse_done and ideal.impulse_done
+    coarse = Plant(PlantParams(**{**kw, "n_substeps": 1}, tau_limit=100.0))
+    if n_sub > 1:
+        coarse.reset(t0)
+        for k in range(4):
+            coarse.step(t0 + k * h, h, 3.0, -1.0)
+        assert coarse.state != lab.state      # the substeps act
+
+
+def test_the_impulse_comes_in_the_step_after_the_one_that_ends_on_the_onset():
+    """slip_t_on = 2 s, steps of 0.25 s from 1.5 s: the step 1.75 -> 2.0 s ends on the onset
+    and applies no impulse (eq (28) switches on after 2 s); the step from 2.0 s does."""
+    pl = Plant(PlantParams(x0=0.0, y0=0.0, theta0=0.0, slip_onset=1, tau_limit=100.0))
+    pl.reset(1.5)
+    pl.step(1.5, 0.25, 0.0, 0.0)
+    pl.step(1.75, 0.25, 0.0, 0.0)
+    assert not pl.impulse_done
+    pl.step(2.0, 0.25, 0.0, 0.0)
+    assert pl.impulse_done
+
+
+def test_a_motor_lag_at_its_command_crosses_the_slip_impulse_as_the_plain_plant():
+    """The lag path (9 states) takes the impulse on the body's 7 and keeps the lag states:
+    with the lag at its command the body moves as without lag, through the onset."""
+    kw = dict(x0=0.3, y0=-0.2, theta0=0.4, slip_onset=1)
+    lagged, plain = Plant(PlantParams(**kw, motor_lag=0.03)), Plant(PlantParams(**kw))
+    for pl in (lagged, plain):
+        pl.reset(1.994)
+    lagged.tau = (3.0, -1.0)
+    for k in range(4):
+        lagged.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
+        plain.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
+    assert lagged.impulse_done and plain.impulse_done and lagged.tau == (3.0, -1.0)
+    assert lagged.state == pytest.approx(plain.state, rel=1e-13, abs=1e-13)
+    # the impulse changed the wheel speeds (by ~0.1 rad/s, notes item 7): the check above sees it
+    no_jump = Plant(PlantParams(**{**kw, "slip_onset": 0}))
+    no_jump.reset(1.994)
+    for k in range(4):
+        no_jump.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
+    assert abs(no_jump.state[5] - plain.state[5]) > 1e-3
+
+
+@pytest.mark.parametrize("period", [0.0, 0.005])
+def test_encoder_speed_is_the_count_change_over_the_time_since_the_last_sample(period):
+    """From t0 = 1 s, steps of 1 ms: the encoders report (counts now - counts at the last
+    sample) q / (t - t_sample), the time since the last sample (1 ms, or 5 ms with
+    sensor_period = 5 ms)."""
+    cpr = 1024
+    q = 2 * math.pi / cpr
+    pl = Plant(PlantParams(**QUIET, encoder_cpr=cpr, sensor_period=period))
+    pl.set_state({"t": 1.0, "state": [0.0, 0.0, 0.0, 1.0, -2.0, 12.0, -7.0], "tau": [0.0, 0.0],
+                  "impulse_done": True})
+    last = (math.floor(1.0 / q), math.floor(-2.0 / q))
+    n = 5 if period else 1
+    for k in range(n):
+        pl.step(1.0 + k * 1e-3, 1e-3, 0.5, 0.5)
+    now = (math.floor(pl.state[3] / q), math.floor(pl.state[4] / q))
+    y = pl.outputs()
+    dt = n * 1e-3
+    assert now[0] - last[0] >= 1 and now[1] - last[1] <= -1     # counts moved both ways
+    assert y[IDX["phi_dot_R"]] == pytest.approx((now[0] - last[0]) * q / dt, rel=1e-9)
+    assert y[IDX["phi_dot_L"]] == pytest.approx((now[1] - last[1]) * q / dt, rel=1e-9)
+
+
+def test_sensor_saturate_is_a_clamp_and_zero_is_no_limit():
+    from plant.sensors import saturate
+    assert saturate(3.0, 0.0) == 3.0 and saturate(-3.0, 0.0) == -3.0
+    assert saturate(3.0, 2.0) == 2.0 and saturate(-3.0, 2.0) == -2.0 and saturate(1.5, 2.0) == 1.5
+
+
+def test_a_fresh_plant_without_encoders_saves_zero_counts():
+    """The sensors' saved state of a fresh plant (FMU state, a study's restart): no encoder,
+    no count (the counts are read only with encoder_cpr > 0, and start at the pose then)."""
+    assert Plant(PlantParams()).get_state()["sensors"]["counts"] == [0, 0]
+
+
+def test_each_noisy_channel_adds_sigma_times_its_own_standard_normal_draw():
+    """One N(0, 1) draw per channel of NOISY, in its order, from random.Random(noise_seed),
+    scaled by the channel's sigma and added to the truth (channels with sigma 0 draw too and
+    keep the truth: plant/sensors.py's docstring)."""
+    import random
+    p = PlantParams(sigma_pose=0.01, sigma_theta=0.0, sigma_vel=0.05, sigma_omega=0.02, sigma_acc=0.3,
+                    noise_seed=11)
+    s = Sensors(p)
+    truth = [0.1 * (k + 1) for k in range(len(OUTPUT_NAMES))]
+    s.reset(truth)
+    rng = random.Random(11)
+    draws = [rng.gauss(0.0, 1.0) for _ in NOISY]
+    y = s.measure(truth, 1e-3)
+    for (name, i, field), n in zip(NOISY, draws):
+        assert y[i] == truth[i] + getattr(p, field) * n, name
+    assert y[2] == truth[2]                                # sigma_theta = 0: the truth
+
+
+def test_encoders_read_zero_speed_at_the_first_sample_and_count_from_the_pose_at_reset():
+    """At the first sample (h None) there is no count difference yet: the speeds read 0.  The
+    counts start at the wheel angles at reset (1 rad and -2 rad here), so a second reading at
+    the same angles is 0 rad/s too."""
+    cpr = 1024
+    q = 2 * math.pi / cpr
+    s = Sensors(PlantParams(encoder_cpr=cpr))
+    truth = [0.0] * len(OUTPUT_NAMES)
+    truth[IDX["phi_R"]], truth[IDX["phi_L"]], truth[IDX["phi_dot_R"]] = 1.0, -2.0, 7.0
+    s.reset(truth)
+    y = s.measure(truth, None)
+    assert (y[IDX["phi_dot_R"]], y[IDX["phi_dot_L"]]) == (0.0, 0.0)
+    assert (y[IDX["phi_R"]], y[IDX["phi_L"]]) == (math.floor(1.0 / q) * q, math.floor(-2.0 / q) * q)
+    s.reset(truth)
+    y = s.measure(truth, 1e-3)
+    assert (y[IDX["phi_dot_R"]], y[IDX["phi_dot_L"]]) == (0.0, 0.0)
+
+
+def test_ideal_sensors_with_a_sample_period_hold_the_truth_of_the_last_sample():
+    """sensor_period = 5 ms with noise-free sensors is still a lab plant (any period > 0):
+    between samples the outputs hold the truth of the last sample while the robot moves."""
+    pl = Plant(PlantParams(**QUIET, sensor_period=0.005))
+    assert not pl.ideal
+    xs, truth = [], []
+    for k in range(6):
+        pl.step(k * 1e-3, 1e-3, 2.0, 2.0)
+        xs.append(pl.outputs()[IDX["x"]])
+        truth.append(pl.state[0])
+    assert xs[:4] == [0.0] * 4 and truth[3] > 0.0          # held at the start's x = 0
+    assert xs[4] == truth[4] and xs[5] == truth[4]          # the sample at 5 ms, then held
