@@ -157,7 +157,10 @@ def check_covariances(p) -> None:
         bad.append(f"the process covariance Q with q_dist = {p.q_dist!r}, q_dist_rate = {p.q_dist_rate!r}, "
                    f"q_acc = {p.q_acc!r} is not positive definite ({what} must be > 0: a disturbance state "
                    "without process noise is never re-estimated)")
-    if not is_positive_definite(initial_covariance(p)):
+    # P0 is diagonal and holds the first measurement's variances too, refused above in their own
+    # words: here only the disturbance's prior, so that its parameters are blamed when they are the cause
+    prior = [p.sigma_dist0 ** 2] + ([p.sigma_dist_rate0 ** 2] if n_states(p) == 4 else [])
+    if not all(v > 0.0 for v in prior):
         bad.append(f"the initial covariance P0 with sigma_dist0 = {p.sigma_dist0!r}, sigma_dist_rate0 = "
                    f"{p.sigma_dist_rate0!r} is not positive definite (both must be > 0)")
     if bad:

@@ -717,10 +717,21 @@ def test_covariance_refusal_message_whole():
         "the acceleration variance sigma_acc^2 (1 + d^2) = 0.0 m2/s4 is not positive "
         "(sigma_acc must be > 0, or est_acc = 0); "
         "the process covariance Q with q_dist = 0.0, q_dist_rate = 1.0, q_acc = 0.0 is not positive definite "
-        "(q_dist must be > 0: a disturbance state without process noise is never re-estimated); "
-        # P0 holds the first measurement's variances (initial_covariance), 0 here as well
-        "the initial covariance P0 with sigma_dist0 = 5.0, sigma_dist_rate0 = 5.0 is not positive definite "
+        "(q_dist must be > 0: a disturbance state without process noise is never re-estimated)")
+    # P0 holds the first measurement's variances as well (initial_covariance), refused above in
+    # their own words: P0's own parameters are blamed when, and only when, they are a cause
+    with pytest.raises(ValueError) as err:
+        check_covariances(EstimatorParams(sigma_dist0=0.0, sigma_pose=0.0, sigma_theta=0.0))
+    assert str(err.value) == (
+        "EstimatorParams: covariance not positive definite: "
+        "the position variance sigma_pose^2 + d^2 sigma_theta^2 = 0.0 m2 is not positive "
+        "(sigma_pose and sigma_theta cannot both be 0: a perfect pose leaves the filter nothing to weigh); "
+        "the initial covariance P0 with sigma_dist0 = 0.0, sigma_dist_rate0 = 5.0 is not positive definite "
         "(both must be > 0)")
+    # sigma_dist_rate0 counts only with the integrated disturbance model's fourth state
+    check_covariances(EstimatorParams(sigma_dist_rate0=0.0))
+    with pytest.raises(ValueError, match=r"sigma_dist_rate0 = 0.0 is not positive definite"):
+        check_covariances(EstimatorParams(dist_model=1, sigma_dist_rate0=0.0))
 
 
 def test_noise_variances_of_p_by_hand():
