@@ -112,10 +112,15 @@ def process_noise(p, h: float) -> List[float]:
     return Q
 
 
+def disturbance_prior(p) -> List[float]:
+    """P0's variances of D (N.m^2) and, in the integrated model, of D_dot (N.m^2/s^2)."""
+    return [p.sigma_dist0 ** 2] + ([p.sigma_dist_rate0 ** 2] if n_states(p) == 4 else [])
+
+
 def initial_covariance(p) -> List[float]:
     """P0 of (p, v, D[, D_dot]): the first measurement's variances and the disturbance's prior."""
     r_pos, r_vel, _ = noise_variances(p)
-    diag = [r_pos, r_vel, p.sigma_dist0 ** 2] + ([p.sigma_dist_rate0 ** 2] if n_states(p) == 4 else [])
+    diag = [r_pos, r_vel] + disturbance_prior(p)
     n = len(diag)
     out = [0.0] * (n * n)
     for i, v in enumerate(diag):
@@ -159,8 +164,7 @@ def check_covariances(p) -> None:
                    "without process noise is never re-estimated)")
     # P0 is diagonal and holds the first measurement's variances too, refused above in their own
     # words: here only the disturbance's prior, so that its parameters are blamed when they are the cause
-    prior = [p.sigma_dist0 ** 2] + ([p.sigma_dist_rate0 ** 2] if n_states(p) == 4 else [])
-    if not all(v > 0.0 for v in prior):
+    if not all(v > 0.0 for v in disturbance_prior(p)):
         bad.append(f"the initial covariance P0 with sigma_dist0 = {p.sigma_dist0!r}, sigma_dist_rate0 = "
                    f"{p.sigma_dist_rate0!r} is not positive definite (both must be > 0)")
     if bad:
