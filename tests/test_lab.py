@@ -348,27 +348,6 @@ def test_the_impulse_comes_in_the_step_after_the_one_that_ends_on_the_onset():
     assert pl.impulse_done
 
 
-def test_a_motor_lag_at_its_command_crosses_the_slip_impulse_as_the_plain_plant():
-    """The lag path (9 states) takes the impulse on the body's 7 and keeps the lag states:
-    with the lag at its command the body moves as without lag, through the onset."""
-    kw = dict(x0=0.3, y0=-0.2, theta0=0.4, slip_onset=1)
-    lagged, plain = Plant(PlantParams(**kw, motor_lag=0.03)), Plant(PlantParams(**kw))
-    for pl in (lagged, plain):
-        pl.reset(1.994)
-    lagged.tau = (3.0, -1.0)
-    for k in range(4):
-        lagged.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
-        plain.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
-    assert lagged.impulse_done and plain.impulse_done and lagged.tau == (3.0, -1.0)
-    assert lagged.state == pytest.approx(plain.state, rel=1e-13, abs=1e-13)
-    # the impulse changed the wheel speeds (by ~0.1 rad/s, notes item 7): the check above sees it
-    no_jump = Plant(PlantParams(**{**kw, "slip_onset": 0}))
-    no_jump.reset(1.994)
-    for k in range(4):
-        no_jump.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
-    assert abs(no_jump.state[5] - plain.state[5]) > 1e-3
-
-
 @pytest.mark.parametrize("period", [0.0, 0.005])
 def test_encoder_speed_is_the_count_change_over_the_time_since_the_last_sample(period):
     """From t0 = 1 s, steps of 1 ms: the encoders report (counts now - counts at the last

@@ -367,22 +367,42 @@ def test_smooth_onset_reaches_the_same_wheel_speeds_as_the_impulse():
         assert np.max(np.abs(wd - wi)) > 0.4  # while dropping the Dirac misses the whole jump
 
 
+def _lagged_and_plain(kw, t0, h, tau, n):
+    """A plant with a 30 ms motor lag whose lag state starts at the command ``tau`` (N.m),
+    and the same plant without lag, both stepped n times by h (s) from t0 (s) under ``tau``."""
+    lagged, plain = Plant(PlantParams(**kw, motor_lag=0.03)), Plant(PlantParams(**kw))
+    for pl in (lagged, plain):
+        pl.reset(t0)
+    lagged.tau = tau
+    for k in range(n):
+        lagged.step(t0 + k * h, h, *tau)
+        plain.step(t0 + k * h, h, *tau)
+    return lagged, plain
+
+
 def test_a_lag_at_its_command_is_invisible_and_a_lag_step_is_rk4_accurate():
     """The motor lag's RK4 (9 states) at t = 3 s, slips and tau_d acting, unequal wheels: a lag
     state already at the command moves the body exactly as the plant without lag does; from
     elsewhere the applied torque follows u + (tau0 - u) exp(-h / T) to RK4's accuracy."""
-    from plant.wmr import Plant, PlantParams
-    p = dict(x0=0.0, y0=0.0, theta0=0.4)
-    lagged, plain = Plant(PlantParams(**p, motor_lag=0.03)), Plant(PlantParams(**p))
-    for pl in (lagged, plain):
-        pl.reset(3.0)
-    lagged.tau = (4.0, -2.0)
-    for k in range(3):
-        lagged.step(3.0 + k * 0.002, 0.002, 4.0, -2.0)
-        plain.step(3.0 + k * 0.002, 0.002, 4.0, -2.0)
+    lagged, plain = _lagged_and_plain(dict(x0=0.0, y0=0.0, theta0=0.4), 3.0, 0.002, (4.0, -2.0), 3)
     assert lagged.tau == (4.0, -2.0)
     assert lagged.state == pytest.approx(plain.state, rel=1e-13, abs=1e-13)
     lagged.tau = (1.0, -0.5)
     lagged.step(3.006, 0.002, 4.0, -2.0)
     e = math.exp(-0.002 / 0.03)            # RK4's error on exp(-x), x = 1/15: x^5 / 120 = 1e-8
     assert lagged.tau == pytest.approx((4.0 + (1.0 - 4.0) * e, -2.0 + (-0.5 + 2.0) * e), abs=1e-7)
+
+
+def test_a_motor_lag_at_its_command_crosses_the_slip_impulse_as_the_plain_plant():
+    """The lag path (9 states) takes the impulse on the body's 7 and keeps the lag states:
+    with the lag at its command the body moves as without lag, through the onset."""
+    kw = dict(x0=0.3, y0=-0.2, theta0=0.4, slip_onset=1)
+    lagged, plain = _lagged_and_plain(kw, 1.994, 0.003, (3.0, -1.0), 4)
+    assert lagged.impulse_done and plain.impulse_done and lagged.tau == (3.0, -1.0)
+    assert lagged.state == pytest.approx(plain.state, rel=1e-13, abs=1e-13)
+    # the impulse changed the wheel speeds (by ~0.1 rad/s, notes item 7): the check above sees it
+    no_jump = Plant(PlantParams(**{**kw, "slip_onset": 0}))
+    no_jump.reset(1.994)
+    for k in range(4):
+        no_jump.step(1.994 + k * 0.003, 0.003, 3.0, -1.0)
+    assert abs(no_jump.state[5] - plain.state[5]) > 1e-3
