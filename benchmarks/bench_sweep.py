@@ -1,7 +1,7 @@
 """Throughput of cosim/sweep.py: cases per second in one process, and on 1 and 2 dask workers.
 
   python benchmarks/bench_sweep.py [--cases 24] [--stop-time 5] [--short-cases 200] [--short-stop-time 0.2]
-                                   [--fmu-dir DIR]
+                                   [--fmu-dir DIR] [--old DIR]
 
 Every variant runs the same cases (paper-circle, ASMC and DOSM alternating, plant mass
 drawn in +-30 %) through the sweep's own engines: in this process (``--workers 1``), and
@@ -11,14 +11,20 @@ worker's first FMU load.  First, the start-up of a case process (spawn to ready)
 fixed cost a worker thread pays once for its cases' timeouts.  A second block runs short cases to show what batching buys:
 one case per task against the default batches.  Variants are interleaved over --repeats
 rounds (a, b, c, a, b, c, ...) so that other load on the machine hits them alike; the
-table gives the median and the best rate.  Not a test: figures depend on the machine.
+table gives the median and the best rate.  With ``--old DIR`` (a worktree of an older commit,
+with its own .venv) one round of that tree's own bench_sweep.py runs before or after each
+round here, alternating, and the new/old ratio of every variant's rate is printed last.
+Not a test: figures depend on the machine.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import resource
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -95,6 +101,26 @@ def case_process_startup(repeats: int):
     return statistics.median(walls), statistics.median(cpus)
 
 
+_ROW = re.compile(r"^(?P<name>\S.*?)\s+(?P<batch>\d+)\s+(?P<start>[\d.]+)\s+(?P<run>[\d.]+)"
+                  r"\s+(?P<rate>[\d.]+)\s+(?P<best>[\d.]+)\s+[\d.]+$")
+
+
+def old_rates(old: Path, argv: list) -> dict:
+    """{(block, variant): cases/s} of one round of ``old``'s own bench_sweep.py, run with its
+    .venv's Python when it has one (its engines, its FMUs, its defaults for what is not given)."""
+    py = old / ".venv" / "bin" / "python"
+    cmd = [str(py if py.exists() else sys.executable), "benchmarks/bench_sweep.py", *argv, "--repeats", "1"]
+    out = subprocess.run(cmd, cwd=old, capture_output=True, text=True, check=True).stdout
+    rates, block = {}, -1
+    for line in out.splitlines():
+        if " cases of " in line:
+            block += 1
+        m = _ROW.match(line)
+        if m and block >= 0:
+            rates[(block, m["name"].strip())] = float(m["rate"])
+    return rates
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=24, help="cases per variant (default 24)")
@@ -105,12 +131,18 @@ def main() -> int:
     ap.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 1e-3)")
     ap.add_argument("--repeats", type=int, default=3, help="interleaved rounds (default 3)")
     ap.add_argument("--fmu-dir", type=Path, help="the FMUs in this folder (default: build/fmus, built if stale)")
+    ap.add_argument("--old", type=Path, metavar="DIR",
+                    help="another checkout (a git worktree of an older commit): one round of its own "
+                         "bench_sweep.py before or after each round here, alternating, then new/old rates")
     args = ap.parse_args()
     fmus = sweeps.study_fmus(args.fmu_dir, registry.names())
     print(f"{os.cpu_count()} cores; load average before: {os.getloadavg()[0]:.2f}")
     wall, cpu = case_process_startup(max(3, args.repeats))
     print(f"case process start-up (spawn to ready, once per worker thread): {wall:.2f} s wall, "
           f"{cpu:.2f} s CPU (median of {max(3, args.repeats)})")
+    old_argv = ["--cases", str(args.cases), "--stop-time", repr(args.stop_time), "--short-stop-time",
+                repr(args.short_stop_time), "--short-cases", str(args.short_cases), "--step", repr(args.step)]
+    old = []
     with tempfile.TemporaryDirectory() as tmp:
         blocks = [(args.stop_time, [("in-process (--workers 1)", 0, None),
                                     ("LocalCluster, 1 worker", 1, None),
@@ -119,24 +151,42 @@ def main() -> int:
             blocks.append((args.short_stop_time, [("LocalCluster, 2 workers, 1 case per task", 2, 1),
                                                   ("LocalCluster, 2 workers, default batches", 2, None),
                                                   ("in-process (--workers 1)", 0, None)]))
+        studies = [study(Path(tmp), stop, args.step, args.cases if k == 0 else args.short_cases)
+                   for k, (stop, _) in enumerate(blocks)]
+        res = [{name: [] for name, _, _ in variants} for _, variants in blocks]
+        for r in range(args.repeats):
+            # the old tree first in even rounds, last in odd ones: a drift in the machine's load
+            # falls on both alike
+            if args.old and r % 2 == 0:
+                old.append(old_rates(args.old, old_argv))
+            for k, (_, variants) in enumerate(blocks):
+                for name, workers, batch in variants:
+                    res[k][name].append(measure(studies[k], fmus, workers, batch))
+            if args.old and r % 2 == 1:
+                old.append(old_rates(args.old, old_argv))
+        rates = {}
         for k, (stop, variants) in enumerate(blocks):
-            st = study(Path(tmp), stop, args.step, args.cases if k == 0 else args.short_cases)
+            st = studies[k]
             n_steps = int(round(stop / args.step))
             print(f"\n{len(st.cases)} cases of {stop:g} s at {args.step:g} s ({n_steps} steps each)")
             print(f"{'variant':<44}{'batch':>6}{'start s':>9}{'run s':>8}{'cases/s':>9}{'best':>8}{'x':>7}")
-            res = {name: [] for name, _, _ in variants}
-            for _ in range(args.repeats):
-                for name, workers, batch in variants:
-                    res[name].append(measure(st, fmus, workers, batch))
             base = None
             for name, _, _ in variants:
-                ups = [r[0] for r in res[name]]
-                runs = [r[1] for r in res[name]]
-                n, bsize = res[name][0][2], res[name][0][3]
-                rate = n / statistics.median(runs)
+                ups = [r[0] for r in res[k][name]]
+                runs = [r[1] for r in res[k][name]]
+                n, bsize = res[k][name][0][2], res[k][name][0][3]
+                rate = rates[(k, name)] = n / statistics.median(runs)
                 base = base or rate
                 print(f"{name:<44}{bsize:>6}{statistics.median(ups):>9.2f}{statistics.median(runs):>8.2f}"
                       f"{rate:>9.2f}{n / min(runs):>8.2f}{rate / base:>7.2f}")
+    if old:
+        print(f"\nagainst {args.old} (its own bench_sweep.py, {len(old)} rounds, medians; ratio first)")
+        print(f"{'new/old':>8}{'new':>9}{'old':>9}  variant")
+        for (k, name), rate in rates.items():
+            got = [o[(k, name)] for o in old if (k, name) in o]
+            if got:
+                o = statistics.median(got)
+                print(f"{rate / o:>8.2f}{rate:>9.2f}{o:>9.2f}  {blocks[k][0]:g} s cases, {name}")
     print(f"\nload average after: {os.getloadavg()[0]:.2f}")
     return 0
 

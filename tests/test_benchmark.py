@@ -46,3 +46,25 @@ def test_bitwise_check_finds_equal_runs_equal_and_a_changed_value(tmp_path, fmu_
     ref.write_text(json.dumps(rows))
     diff = subprocess.run([sys.executable, script, "compare", str(ref), str(out)], capture_output=True, text=True)
     assert diff.returncode == 1 and key in diff.stdout, diff.stdout
+
+
+def test_sweep_benchmark_reads_the_old_trees_table(tmp_path):
+    """bench_sweep.py --old parses the other tree's own table (block by block, variant by
+    variant), as that tree's script prints it."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import bench_sweep
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    (tmp_path / "benchmarks").mkdir()
+    table = ("2 cores; load average before: 0.50\n\n"
+             "24 cases of 5 s at 0.001 s (5000 steps each)\n"
+             f"{'variant':<44}{'batch':>6}{'start s':>9}{'run s':>8}{'cases/s':>9}{'best':>8}{'x':>7}\n"
+             f"{'in-process (--workers 1)':<44}{6:>6}{0.0:>9.2f}{5.67:>8.2f}{4.24:>9.2f}{4.33:>8.2f}{1.0:>7.2f}\n"
+             f"{'LocalCluster, 2 workers':<44}{3:>6}{0.54:>9.2f}{3.53:>8.2f}{6.80:>9.2f}{7.38:>8.2f}{1.6:>7.2f}\n\n"
+             "200 cases of 0.2 s at 0.001 s (200 steps each)\n"
+             f"{'in-process (--workers 1)':<44}{50:>6}{0.0:>9.2f}{2.27:>8.2f}{88.1:>9.2f}{89.9:>8.2f}{0.92:>7.2f}\n")
+    (tmp_path / "benchmarks" / "bench_sweep.py").write_text(f"print({table!r})\n")
+    got = bench_sweep.old_rates(tmp_path, ["--cases", "24"])
+    assert got == {(0, "in-process (--workers 1)"): 4.24, (0, "LocalCluster, 2 workers"): 6.80,
+                   (1, "in-process (--workers 1)"): 88.1}
