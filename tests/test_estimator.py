@@ -732,6 +732,8 @@ def test_covariance_refusal_message_whole():
     check_covariances(EstimatorParams(sigma_dist_rate0=0.0))
     with pytest.raises(ValueError, match=r"sigma_dist_rate0 = 0.0 is not positive definite"):
         check_covariances(EstimatorParams(dist_model=1, sigma_dist_rate0=0.0))
+    # any positive prior will do, however small: variances of 0.25 N.m^2 and below pass
+    check_covariances(EstimatorParams(dist_model=1, sigma_dist0=0.5, sigma_dist_rate0=1e-3))
 
 
 def test_noise_variances_of_p_by_hand():
