@@ -752,3 +752,32 @@ def test_initial_covariance_of_the_integrated_disturbance_by_hand():
     r_pos, r_vel, _ = noise_variances(p)
     want = np.diag([r_pos, r_vel, 4.0, 9.0])
     assert np.array(initial_covariance(p)).reshape(4, 4) == pytest.approx(want, rel=1e-15)
+
+
+def test_a_fresh_estimator_saves_the_zero_state_of_its_own_size():
+    """Before the first sample (reset): not started, a zero state of 4 per axis with the
+    integrated disturbance model, P0 = diag(R_pos, R_vel, sigma_dist0^2, sigma_dist_rate0^2)
+    on both axes (d = 0 here: R_pos = sigma_pose^2, R_vel = sigma_vel^2) and no torque applied.
+    This is the state an FMU saves when a host asks for it before its first step."""
+    est = PointEstimator(EstimatorParams(dist_model=1, sigma_pose=0.003, sigma_vel=0.05,
+                                         sigma_dist0=2.0, sigma_dist_rate0=0.5))
+    p0 = [0.0] * 16
+    for i, v in enumerate([0.003 ** 2, 0.05 ** 2, 4.0, 0.25]):
+        p0[i * 4 + i] = v
+    assert est.get_state() == {"started": False, "x": [[0.0] * 4, [0.0] * 4], "P": [p0, p0],
+                               "tau_a": [0.0, 0.0]}
+
+
+def test_an_estimator_on_parameters_without_motors_knows_no_lag_and_no_limit():
+    """Bare EstimatorParams carry no motor_lag and no tau_max: the command leads nothing
+    (lead returns tau_des) and the applied torque is the command, unclamped."""
+    est = PointEstimator(EstimatorParams())
+    assert est.lead((3.0, -2.0), 1e-3, 0.0) == (3.0, -2.0)
+    assert est.applied_mean((250.0, -400.0), 1e-3) == (250.0, -400.0)
+
+
+def test_bare_estimator_parameters_check_their_covariances():
+    """EstimatorParams.check refuses what check_covariances refuses (a perfect pose sensor)."""
+    with pytest.raises(ValueError, match="sigma_pose and sigma_theta cannot both be 0"):
+        EstimatorParams(sigma_pose=0.0, sigma_theta=0.0).check()
+    EstimatorParams().check()
