@@ -5,12 +5,15 @@
     python tools/mutation.py --jobs 2        # both cores (when nobody else needs them)
     python tools/mutation.py --resume        # keep mutants/ and rerun what changed
     python tools/mutation.py --show          # also print the diff of every surviving mutant
+    python tools/mutation.py --check-listed  # no run: is every survivor of mutants/ listed?
 
 What is mutated and which tests run is configured once, in pyproject.toml [tool.mutmut]:
 the fast unit tests of the models, no FMU.  The run takes about 10 minutes on one core.
 Not run in CI.  The score is mutmut's own: (killed + timeout) / (total - skipped), in %.
-Exit status 0 when the score reaches --min-score (default 90), 1 below it, 2 when mutmut
-is missing or its run failed.  docs/testing.md lists the survivors and why each may stay.
+Exit status 0 when the score reaches --min-score (default 90) and every survivor is listed,
+1 otherwise, 2 when mutmut is missing or its run failed.  Each survivor is listed, with the
+reason it may stay, in a table of docs/mutants/ (by its full name, as mutmut prints it;
+docs/mutants/session6.md indexes those of the last whole run).
 """
 from __future__ import annotations
 
@@ -25,6 +28,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 MUTANTS = ROOT / "mutants"
+LISTS = ROOT / "docs" / "mutants"
+_NAME = re.compile(r"`([\w.ǁ]+__mutmut_\d+)`")
+
+
+def listed() -> set:
+    """The mutant names (full, in backticks) that the tables of docs/mutants/ give a reason for."""
+    return {m for f in sorted(LISTS.glob("*.md")) for m in _NAME.findall(f.read_text())}
 
 
 def _mutmut(*args: str, log=None) -> subprocess.CompletedProcess:
@@ -52,12 +62,16 @@ def main(argv=None) -> int:
                          "does not copy a source file again that it copied before)")
     ap.add_argument("--min-score", type=float, default=90.0, help="exit 1 below this score, %%")
     ap.add_argument("--show", action="store_true", help="print the diff of each surviving mutant")
+    ap.add_argument("--check-listed", action="store_true",
+                    help="no run: list the survivors of mutants/ that docs/mutants/ does not name")
     args = ap.parse_args(argv)
     try:
         import mutmut  # noqa: F401
     except ImportError:
         print('mutmut is not installed: pip install -e ".[mutation]"', file=sys.stderr)
         return 2
+    if args.check_listed:
+        return _check_listed(results())
     if MUTANTS.exists() and not args.resume:
         shutil.rmtree(MUTANTS)
     MUTANTS.mkdir(exist_ok=True)
@@ -85,7 +99,19 @@ def main(argv=None) -> int:
           f"{stats['survived']} survived, {stats['no_tests']} without a test, "
           f"{stats['suspicious']} suspicious, {stats['skipped']} skipped")
     print(f"mutation score: {score:.1f} % ({killed} of {tested})")
-    return 0 if score >= args.min_score else 1
+    unlisted = _check_listed(left)
+    return 0 if score >= args.min_score and not unlisted else 1
+
+
+def _check_listed(left: dict) -> int:
+    """Print the survivors without a row in docs/mutants/; 1 if there is one, else 0."""
+    survivors = sorted(n for n, status in left.items() if status in ("survived", "no tests"))
+    names = listed()
+    missing = [n for n in survivors if n not in names]
+    for n in missing:
+        print(f"  not listed {n}")
+    print(f"survivors listed in docs/mutants/: {len(survivors) - len(missing)} of {len(survivors)}")
+    return 1 if missing else 0
 
 
 if __name__ == "__main__":
