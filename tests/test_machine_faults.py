@@ -391,7 +391,9 @@ def test_own_writer_gives_the_file_rerun_writes_and_is_deterministic(tmp_path, m
     assert rerun("rrd", "compare", tmp_path / "again.rrd", tmp_path / "ours.rrd").returncode == 0
 
 
+# the viewer's --save file is read while the viewer still writes it: no footer yet, by design
 @pytest.mark.slow
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")
 def test_connect_still_streams_to_a_live_viewer(run_py, tmp_path):
     import socket
     with socket.socket() as s:
@@ -425,4 +427,5 @@ def test_connect_still_streams_to_a_live_viewer(run_py, tmp_path):
     finally:
         os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=30)
+        server.stderr.close()
     assert (got[0] == want[0]).all() and (got[1] == want[1]).all()
