@@ -8,7 +8,7 @@
     python tools/mutation.py --check-listed  # no run: is every survivor of mutants/ listed?
 
 What is mutated and which tests run is configured once, in pyproject.toml [tool.mutmut]:
-the fast unit tests of the models, no FMU.  The run takes about 10 minutes on one core.
+the fast unit tests of the models, no FMU.  A whole run takes about 35 min on 2 free cores.
 Not run in CI.  The score is mutmut's own: (killed + timeout) / (total - skipped), in %.
 Exit status 0 when the score reaches --min-score (default 90) and every survivor is listed,
 1 otherwise, 2 when mutmut is missing or its run failed.  Each survivor is listed, with the
@@ -71,6 +71,9 @@ def main(argv=None) -> int:
         print('mutmut is not installed: pip install -e ".[mutation]"', file=sys.stderr)
         return 2
     if args.check_listed:
+        if not MUTANTS.is_dir():
+            print(f"no {MUTANTS}: run tools/mutation.py first", file=sys.stderr)
+            return 2
         return _check_listed(results())
     if MUTANTS.exists() and not args.resume:
         shutil.rmtree(MUTANTS)
