@@ -26,6 +26,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from mutant_check import open_mutants   # tools/ is this script's folder: on sys.path
+
 ROOT = Path(__file__).resolve().parent.parent
 MUTANTS = ROOT / "mutants"
 LISTS = ROOT / "docs" / "mutants"
@@ -65,16 +67,16 @@ def main(argv=None) -> int:
     ap.add_argument("--check-listed", action="store_true",
                     help="no run: list the survivors of mutants/ that docs/mutants/ does not name")
     args = ap.parse_args(argv)
+    if args.check_listed:
+        if not MUTANTS.is_dir():
+            print(f"no {MUTANTS}: run tools/mutation.py first", file=sys.stderr)
+            return 2
+        return _check_listed()
     try:
         import mutmut  # noqa: F401
     except ImportError:
         print('mutmut is not installed: pip install -e ".[mutation]"', file=sys.stderr)
         return 2
-    if args.check_listed:
-        if not MUTANTS.is_dir():
-            print(f"no {MUTANTS}: run tools/mutation.py first", file=sys.stderr)
-            return 2
-        return _check_listed(results())
     if MUTANTS.exists() and not args.resume:
         shutil.rmtree(MUTANTS)
     MUTANTS.mkdir(exist_ok=True)
@@ -102,20 +104,19 @@ def main(argv=None) -> int:
           f"{stats['survived']} survived, {stats['no_tests']} without a test, "
           f"{stats['suspicious']} suspicious, {stats['skipped']} skipped")
     print(f"mutation score: {score:.1f} % ({killed} of {tested})")
-    unlisted = _check_listed(left)
+    unlisted = _check_listed()
     return 0 if score >= args.min_score and not unlisted else 1
 
 
-def _check_listed(left: dict) -> int:
-    """Print the survivors without a row in docs/mutants/; 1 if there is one, else 0."""
-    survivors = sorted(n for n, status in left.items() if status in ("survived", "no tests"))
+def _check_listed() -> int:
+    """Print the survivors of mutants/ without a row in docs/mutants/; 1 if there is one, else 0."""
+    survivors = open_mutants()            # survived or without a test, read from the run's .meta files
     names = listed()
     missing = [n for n in survivors if n not in names]
     for n in missing:
         print(f"  not listed {n}")
     print(f"survivors listed in docs/mutants/: {len(survivors) - len(missing)} of {len(survivors)}")
     return 1 if missing else 0
-
 
 if __name__ == "__main__":
     raise SystemExit(main())
