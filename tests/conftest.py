@@ -71,6 +71,22 @@ def _start_build(config) -> None:
         (root / "started").write_text(str(config._wmr_build.pid))
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_cmdline_main(config):
+    """``-n`` without ``--dist``: schedule as ``--dist loadgroup``, in collection order.
+
+    xdist's default (``load``) sends a worker up to half of what is left in one go, so one
+    worker could end the run alone on a queue of slow tests while the others idled (60 s of
+    a 4 min 26 s run, session 7).  ``loadgroup`` hands out one test (or one group) at a time,
+    and keeps each module marked ``xdist_group`` on one worker, so that its module fixtures
+    and caches (the 40 s closed loops, a short run.py run, a TLS cluster) are made once per
+    run, not once per worker.  The order is the one ``pytest_collection_modifyitems`` sets."""
+    if getattr(config.option, "numprocesses", None) and config.option.dist == "no":
+        config.option.dist = "loadgroup"
+        config.option.loadscopereorder = False
+
+
+@pytest.hookimpl(optionalhook=True)
 def pytest_xdist_auto_num_workers(config):
     """``-n auto``: one worker more than the cores this process may use (unless
     PYTEST_XDIST_AUTO_NUM_WORKERS says otherwise).  A fifth of the suite's test time is spent
@@ -143,10 +159,23 @@ def run_py(fmu_dir):
     return run
 
 
+# module fixtures that cost seconds, {name: what it makes}: the tests of a module that use
+# one run on one worker (an xdist_group, see pytest_cmdline_main), so it is made once per run
+SHARED_FIXTURES = {
+    "sim": "test_closed_loop's 40 s closed loops, cached per case",
+    "short_run": "test_run_cli's 2 s run of python cosim/run.py",
+    "inproc": "test_sweep's 6-case study with --workers 1",
+    "runs": "test_orderings' Gauss-Seidel and Jacobi masters of every controller",
+}
+
+
 def pytest_collection_modifyitems(config, items):
     """The tests that need no FMU first (they run while the FMUs are built), then the slow
     ones, so that the parallel workers do not end on one long test each."""
     items.sort(key=lambda item: ("built" in item.fixturenames, item.get_closest_marker("slow") is None))
+    for item in items:
+        for name in SHARED_FIXTURES.keys() & set(item.fixturenames):
+            item.add_marker(pytest.mark.xdist_group(f"{item.module.__name__}.{name}"))
 
 
 def pytest_collection_finish(session):

@@ -252,10 +252,14 @@ def test_circle_from_the_path_equals_trajectory_1():
     from cosim.engine.inprocess import run_closed_loop
     import numpy as np
     plant = {"x0": 5.0, "y0": -3.2, "theta0": math.pi / 2}
+    # half a lap of the 20 s circle: past the slip onset (2 s) and the reference heading's
+    # wrap through +-pi (5 s); a second lap repeats the first
+    stop = 10.0
     for kind in ("asmc", "dosm"):
-        want = run_closed_loop(kind, 1, 40.0, 1e-3, plant=plant)
+        want = run_closed_loop(kind, 1, stop, 1e-3, plant=plant)
+        assert len(want["x"]) == 10001
         for ref_heading in (0, 1):
-            got = run_closed_loop(kind, stop_time=40.0, step=1e-3, plant=plant,
+            got = run_closed_loop(kind, stop_time=stop, step=1e-3, plant=plant,
                                   ctrl={"trajectory": 0, "ref_heading": ref_heading},
                                   reference=make_path(ReferenceParams(curve=1)))
             dev = max(np.max(np.abs(got["x"] - want["x"])), np.max(np.abs(got["y"] - want["y"])))

@@ -133,13 +133,15 @@ def _xy(fmu_files, ctrl_params, with_ref, stop):
 
 
 def test_controller_fed_by_the_reference_fmu_equals_trajectory_1(fmu_files):
-    stop = 40.0
+    # half a lap of the 20 s circle: past the slip onset (2 s) and the reference heading's
+    # wrap through +-pi (5 s); a second lap repeats the first
+    stop = 10.0
     x1, y1 = _xy(fmu_files, {"trajectory": 1}, False, stop)
     for rh in (0, 1):
         x0, y0 = _xy(fmu_files, {"trajectory": 0, "ref_heading": rh}, True, stop)
         # a row holds the last FMU's outputs at t_k and the others' newest (cosim/engine/master.py): with
         # the reference last, the plant's row k is its state at t_k+1, so the rows shift by one
-        assert len(x0) == len(x1) == 40001
+        assert len(x0) == len(x1) == 10001
         dev = max(np.max(np.abs(x0[:-1] - x1[1:])), np.max(np.abs(y0[:-1] - y1[1:])))
         assert dev <= 1e-12, (rh, dev)
         assert max(abs(x0[-1] - x1[-1]), abs(y0[-1] - y1[-1])) <= 1e-12

@@ -97,7 +97,7 @@ def test_signal_closes_everything_and_reports(tmp_path, sig, code, run_py):
     deadline = time.time() + 120
     while time.time() < deadline and not list(out.glob("*.rrd")):
         time.sleep(0.2)
-    time.sleep(1.5)  # well inside the runs (they take several seconds)
+    time.sleep(0.5)  # inside the runs: each of the first two takes 3-4 s of its 40 s
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == code, stderr

@@ -67,14 +67,31 @@ def test_recordings_verify(short_run):
 
 
 @pytest.mark.slow
-def test_reproduction_doc(short_run, tmp_path):
+def test_reproduction_doc(short_run, tmp_path, monkeypatch):
     out, _ = short_run
     doc = tmp_path / "repro.md"
+    # the claims as a user writes them; the figures are drawn by the write_figures that
+    # tests/test_figures.py runs through figures.py (5-7 s of matplotlib): stubbed here
     proc = subprocess.run([sys.executable, str(ROOT / "cosim" / "reproduction.py"),
-                           str(out / "metrics.json"), "--out", str(doc)], capture_output=True, text=True)
+                           str(out / "metrics.json"), "--out", str(doc), "--no-figures"],
+                          capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     text = doc.read_text()
     assert "max x error, circle" in text and "| asmc |" in text
+    assert "![" not in text and not (tmp_path / "images").exists()
+    from cosim.report import figures, reproduction
+    calls = []
+
+    def fake(runs, folder):
+        calls.append((runs, folder))
+        return {k: folder / f"{k}.png" for k in ("summary", "paper-circle-path", "paper-circle-lab")}
+    monkeypatch.setattr(figures, "write_figures", fake)
+    assert reproduction.main([str(out / "metrics.json"), "--out", str(doc)]) == 0
+    assert calls == [(out, tmp_path / "images")]      # the runs beside metrics.json, images/ beside --out
+    text = doc.read_text()
+    assert "max x error, circle" in text
+    for key in ("summary", "paper-circle-path", "paper-circle-lab"):
+        assert f"(images/{key}.png)" in text, key   # linked relative to the document
 
 
 @pytest.mark.parametrize("args, needle", [
