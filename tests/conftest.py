@@ -81,9 +81,20 @@ def pytest_cmdline_main(config):
     and keeps each module marked ``xdist_group`` on one worker, so that its module fixtures
     and caches (the 40 s closed loops, a short run.py run, a TLS cluster) are made once per
     run, not once per worker.  The order is the one ``pytest_collection_modifyitems`` sets."""
-    if getattr(config.option, "numprocesses", None) and config.option.dist == "no":
+    worker = getattr(config, "workerinput", None)
+    if worker is not None:
+        # a worker parses the command line again, without the choice made here: it must send
+        # the group names with its collection all the same
+        if worker.get("wmr_loadgroup"):
+            config.option.loadgroup = True
+    elif getattr(config.option, "numprocesses", None) and config.option.dist == "no":
         config.option.dist = "loadgroup"
         config.option.loadscopereorder = False
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node):
+    node.workerinput["wmr_loadgroup"] = node.config.option.dist == "loadgroup"
 
 
 @pytest.hookimpl(optionalhook=True)
