@@ -33,12 +33,10 @@ class Fmi2Glue:
         start, stop, step = core.DEFAULT_EXPERIMENT
         self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
 
-    def _declare(self, kind, causality, name, doc, getter, setter) -> int:
-        var = {INTEGER: Integer, STRING: String}.get(kind, Real)(
+    def _variable(self, kind, causality, name, doc, getter, setter):
+        return {INTEGER: Integer, STRING: String}.get(kind, Real)(
             name, causality=_CAUSALITY[causality], variability=_VARIABILITY[causality],
             description=doc, getter=getter, setter=setter)
-        self.register_variable(var)
-        return var.value_reference
 
     def _log_error(self, text: str) -> None:
         # pythonfmu's wrapper hands the text on as a printf format: a '%' from the host's
@@ -74,6 +72,7 @@ class Fmi2Glue:
 
     # --- modelDescription.xml: units, ranges and InitialUnknowns --------------------
     def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
+        self.make_variables()
         root = super().to_xml(model_options)
         used = set()
         for sv in root.iter("ScalarVariable"):

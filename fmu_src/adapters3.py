@@ -58,12 +58,10 @@ class Fmi3Glue:
             self._t = float(value)
             self._start_known = True
 
-    def _declare(self, kind, causality, name, doc, getter, setter) -> int:
-        var = {INTEGER: Int32, STRING: String}.get(kind, Float64)(
+    def _variable(self, kind, causality, name, doc, getter, setter):
+        return {INTEGER: Int32, STRING: String}.get(kind, Float64)(
             name, causality=_CAUSALITY[causality], variability=_VARIABILITY[causality],
             description=doc, getter=getter, setter=setter)
-        self.register_variable(var)
-        return var.value_reference
 
     def _log_error(self, text: str) -> None:
         self.log(text, Fmi3Status.error)   # the FMI 3.0 logger takes text, not a format
@@ -132,6 +130,7 @@ class Fmi3Glue:
 
     # --- modelDescription.xml: units, ranges, exact starts, no feedthrough ----------
     def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
+        self.make_variables()
         root = super().to_xml(model_options)
         used = set()
         for typed in root.find("ModelVariables"):

@@ -3,7 +3,8 @@
 Each model's variables are declared once, here, from its parameter dataclass and name
 tuples (PARAMS, INPUTS, OUTPUTS); the FMI glue of fmu_src/adapters.py (pythonfmu, FMI
 2.0) and fmu_src/adapters3.py (pythonfmu3, FMI 3.0) only turns each declaration into a
-variable of its FMI version, through ``_declare``.  Two rules learnt from both wrappers:
+variable of its FMI version, through ``_variable``, when the modelDescription is written.
+Two rules learnt from both wrappers:
 
 * a Python exception in any callback makes the wrapper release the Python instance and
   report fatal; the host's next call then crashes.  So no callback here raises: errors
@@ -47,15 +48,34 @@ TOOL_NAME = "wmr-asmc-cosim"          # the VendorAnnotations tool of our modelD
 LIBPYTHON_ENV = "WMR_FMU_LIBPYTHON"    # fmu_src/status_shim.c: the libpython to load instead
 DEFAULT_EXPERIMENT = (0.0, 40.0, 1e-3)  # start, stop, step (s)
 
-# kinds of variables, as _declare receives them
+# kinds of variables, as _declare and _variable receive them
 REAL, INTEGER, STRING = "real", "integer", "string"
 PARAMETER, INPUT, OUTPUT = "parameter", "input", "output"
+
+
+_PARAM_ROWS: Dict[type, Tuple[tuple, ...]] = {}
+
+
+def _param_rows(params_cls) -> Tuple[tuple, ...]:
+    """(name, default, metadata, kind, unit, description) of every field of a parameter
+    dataclass, made once per class: every instantiate and reset declares them again."""
+    rows = _PARAM_ROWS.get(params_cls)
+    if rows is None:
+        made = []
+        for name, default, meta in params_cls.describe():
+            doc = meta["doc"]
+            if meta.get("choices") and len(meta["choices"]) <= 8:
+                doc += " [" + ", ".join(f"{k}: {v}" for k, v in meta["choices"].items()) + "]"
+            made.append((name, default, meta, INTEGER if meta.get("integer") else REAL,
+                         meta.get("unit", "1"), doc))
+        rows = _PARAM_ROWS[params_cls] = tuple(made)
+    return rows
 
 
 class AdapterCore:
     """Common FMU behaviour: parameters, inputs and outputs as flat float lists, safe callbacks.
 
-    An adapter is ``class X(Glue, Core, Slave)``: the FMI glue (``_declare``, ``_log_error``,
+    An adapter is ``class X(Glue, Core, Slave)``: the FMI glue (``_variable``, ``_log_error``,
     REAL_TYPE, INT_TYPE, the wrapper's value accessors) first, then this behaviour, then the
     wrapper's slave class, whose defaults the behaviour replaces.
     """
@@ -76,6 +96,11 @@ class AdapterCore:
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        # (kind, causality, name, doc, getter, setter) of every variable, in value-reference
+        # order: the glue makes the wrapper's variable objects from them for the
+        # modelDescription only (make_variables), as every value access goes through the
+        # tables below; an instantiate or a reset at run time is a third cheaper without them
+        self._decls: List[tuple] = []
         self.description = self.DESCRIPTION
         self._phase = INSTANTIATED
         self._t = 0.0
@@ -95,8 +120,11 @@ class AdapterCore:
         models = getattr(sys.modules.get(__name__.partition(".")[0]), "MODELS", None)
         if models:
             self._log_info(f"models: {models}")
-        for name, default, meta in self.PARAMS.describe():
-            self._add_param(name, default, meta)
+        for name, default, meta, kind, unit, doc in _param_rows(self.PARAMS):
+            self._par[name] = default
+            self._meta[name] = meta
+            self._register(kind, PARAMETER, name, unit, doc, getter=lambda n=name: self._par[n],
+                           setter=lambda v, n=name: self._set_param(n, v))
         for name, default, doc in self.STRING_PARAMS:
             self._par[name] = default
             self._register(STRING, PARAMETER, name, "", doc, getter=lambda n=name: self._par[n],
@@ -114,7 +142,24 @@ class AdapterCore:
         """Variables an FMI version needs before the model's own (FMI 3.0: time)."""
 
     def _declare(self, kind: str, causality: str, name: str, doc: str, getter, setter) -> int:
-        """Register one variable with the wrapper; return its value reference (FMI glue)."""
+        """Declare one variable; return its value reference (the wrapper numbers its variables
+        0, 1, ... in the order they are registered: make_variables registers them so)."""
+        self._decls.append((kind, causality, name, doc, getter, setter))
+        return len(self._decls) - 1
+
+    def make_variables(self) -> None:
+        """Register every declared variable with the wrapper, once, before it writes the
+        modelDescription (to_xml)."""
+        if len(self.vars) == len(self._decls):
+            return
+        for vr, decl in enumerate(self._decls):
+            var = self._variable(*decl)
+            self.register_variable(var)
+            if var.value_reference != vr:
+                raise RuntimeError(f"{decl[2]}: the wrapper numbered it {var.value_reference}, not {vr}")
+
+    def _variable(self, kind: str, causality: str, name: str, doc: str, getter, setter):
+        """The wrapper's variable object of one declaration (FMI glue)."""
         raise NotImplementedError
 
     def _log_error(self, text: str) -> None:
@@ -124,15 +169,6 @@ class AdapterCore:
     def _log_info(self, text: str) -> None:
         """Log text with status ok through the wrapper (FMI glue)."""
         raise NotImplementedError
-
-    def _add_param(self, name: str, default, meta: dict) -> None:
-        self._par[name] = default
-        self._meta[name] = meta
-        doc = meta["doc"]
-        if meta.get("choices") and len(meta["choices"]) <= 8:
-            doc += " [" + ", ".join(f"{k}: {v}" for k, v in meta["choices"].items()) + "]"
-        self._register(INTEGER if meta.get("integer") else REAL, PARAMETER, name, meta.get("unit", "1"),
-                       doc, getter=lambda n=name: self._par[n], setter=lambda v, n=name: self._set_param(n, v))
 
     def _register(self, kind, causality, name, unit, doc, getter, setter=None) -> int:
         vr = self._declare(kind, causality, name, doc, getter, setter)

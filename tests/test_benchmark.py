@@ -27,6 +27,18 @@ def test_ab_benchmark_prints_paired_ratios_on_a_tiny_case():
 
 
 @pytest.mark.slow
+def test_instantiate_benchmark_times_every_fmu_against_another_build(fmu_dir):
+    """bench_instantiate.py with the session's build as both builds: a row per FMU and FMI version."""
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_instantiate.py"), "--fmu-dir",
+                           str(fmu_dir), "--old-fmu-dir", str(fmu_dir), "--n", "2", "--repeats", "1"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = [line.split() for line in proc.stdout.splitlines()[1:-1]]
+    assert {(r[0], r[1]) for r in rows} == {(p.stem, v) for p in fmu_dir.glob("*.fmu") for v in ("2", "3")}
+    assert all(len(r) == 8 and float(r[2]) > 0 and float(r[3]) > 0 for r in rows), proc.stdout
+
+
+@pytest.mark.slow
 def test_bitwise_check_finds_equal_runs_equal_and_a_changed_value(tmp_path, fmu_dir):
     """check_bitwise.py: a folder against itself is all equal; one changed float is reported."""
     import json

@@ -277,6 +277,27 @@ def test_runtime_parameter_defaults_equal_the_dataclass_exactly(new_instance, na
     assert not inst.log.messages
 
 
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_an_instance_makes_the_wrappers_variables_only_for_its_model_description(fmi):
+    # fmu_src/core.py: an instantiate or reset at run time declares its variables without the
+    # wrapper's objects; to_xml registers them once, numbered as the core numbered them
+    mod = pytest.importorskip("fmu_src.adapters" if fmi == 2 else "fmu_src.adapters3")
+    for model_id, cls in mod.ADAPTERS.items():
+        inst = cls(instance_name="x")
+        decls = inst._decls
+        assert len(inst.vars) == 0 and len(decls) > 10, model_id
+        root = inst.to_xml()
+        inst.to_xml()
+        assert [v.name for v in inst.vars.values()] == [d[2] for d in decls], model_id
+        written = {v.get("name"): int(v.get("valueReference")) for v in root.find("ModelVariables")}
+        assert written == {d[2]: vr for vr, d in enumerate(decls)}, model_id
+        # the core's own tables use the same numbers: inputs, outputs, parameters
+        assert sorted(inst._in_index) == [written[n] for n, _, _ in cls.INPUTS], model_id
+        assert sorted(inst._out_index) == [written[n] for n, _, _ in cls.OUTPUTS], model_id
+        names = [n for n, _, m in cls.PARAMS.describe() if not m.get("integer")]
+        assert all(written[n] in inst._rsetters for n in names), model_id
+
+
 # --- 3. standard library only -----------------------------------------------------------
 
 def _bundle_package(zf: zipfile.ZipFile) -> tuple:
