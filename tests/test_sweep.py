@@ -206,6 +206,8 @@ values = [0, 2]
     ('[grid.slip]\nvalues = [1.0]', "needs targets"),
     ('[fixed]\n"plant.m_G" = 11.0\n[grid]\n"plant.m_G" = [9.0]', "set by both"),
     ('[fixed]\n"plant.slip_ramp_time" = 0.0', "case 0 (asmc; plant.slip_ramp_time = 0): [plant] slip_ramp_time"),
+    # the cases' tables are checked once each (cases.py): 2.0 is not the 2 that passed
+    ('[grid]\n"plant.n_substeps" = [2, 2.0]', "case 2 (asmc; plant.n_substeps = 2): [plant] n_substeps = 2.0 is not an integer"),
 ])
 def test_bad_study_exits_2_before_running(tmp_path, capsys, body, message):
     p = tmp_path / "bad.toml"

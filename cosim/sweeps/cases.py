@@ -43,6 +43,7 @@ def expand(study: "Study") -> List[dict]:
         rng = np.random.default_rng(seed)
         draws.append((seed, [f.draw(rng) for f in rand]))
     cases: List[dict] = []
+    checked: set = set()
     points = list(itertools.product(*[f.values for f in grid])) if grid else [()]
     study.n_points = len(points) * study.samples
     w = str(study.path)
@@ -79,22 +80,42 @@ def expand(study: "Study") -> List[dict]:
                 case = {"case": len(cases), "point": point, "sample": s, "controller": kind, "seed": seed,
                         "factors": {f.column: v for f, v in values if f.column},
                         "params": params, "plant": plant, "ctrl": ctrl}
-                _check_case(w, case)
+                _check_case(w, case, checked)
                 cases.append(case)
     return cases
 
 
-def _check_case(where: str, case: dict) -> None:
+def _frozen(table: str, values: dict):
+    """A hashable key of a parameter table whose check passed; None if a value is not hashable.
+    The type is part of it: 1 == 1.0 == True, but only some of them pass a check."""
+    try:
+        key = (table, tuple((k, type(v), v) for k, v in sorted(values.items())))
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
+def _check_case(where: str, case: dict, checked: Optional[set] = None) -> None:
+    """Raise UsageError naming the case if its plant or controller parameters are refused.
+    ``checked``: the tables already found good in this study (most cases share the
+    controller's, and a grid repeats the plant's), each checked once."""
     kind = case["controller"]
+    tables = (("plant", PlantParams, case["plant"]), (kind, registry.get(kind).params, case["ctrl"]))
+    keys = [_frozen(t, v) if checked is not None else None for t, _, v in tables]
+    if all(k is not None and k in checked for k in keys):
+        return
     what = ", ".join(f"{k} = {v:.6g}" for k, v in case["params"].items() if v is not None)
     label = f"{where}: case {case['case']} ({kind}{'; ' + what if what else ''})"
     try:
-        scn.check_params(label, "plant", case["plant"])
-        scn.check_params(label, kind, case["ctrl"])
+        for table, _, values in tables:
+            scn.check_params(label, table, values)
     except scn.ScenarioError as exc:
         raise UsageError(str(exc)) from None
     try:
-        PlantParams.from_dict(case["plant"])
-        registry.get(kind).params.from_dict(case["ctrl"])
+        for _, cls, values in tables:
+            cls.from_dict(values)
     except ValueError as exc:
         raise UsageError(f"{label}: {exc}") from None
+    if checked is not None:
+        checked.update(k for k in keys if k is not None)
