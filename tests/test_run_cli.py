@@ -80,6 +80,12 @@ def test_reproduction_doc(short_run, tmp_path, monkeypatch):
     assert "max x error, circle" in text and "| asmc |" in text
     assert "![" not in text and not (tmp_path / "images").exists()
     from cosim.report import figures, reproduction
+    # what the figures read of a real run folder: every run, every sample, the reference curve
+    runs = figures.load_runs(out)
+    assert set(runs) == {(sc, c) for sc in ("paper-circle", "paper-trifolium") for c in ("asmc", "dosm")}
+    for run in runs.values():
+        assert len(run.t) == 2001 and len(run.s["tau_R"]) == 2001 and len(run.s["x_Z"]) == 2001
+        assert run.reference is not None and run.reference.shape[1] == 2
     calls = []
 
     def fake(runs, folder):
