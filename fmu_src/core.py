@@ -99,7 +99,8 @@ class AdapterCore:
         # (kind, causality, name, doc, getter, setter) of every variable, in value-reference
         # order: the glue makes the wrapper's variable objects from them for the
         # modelDescription only (make_variables), as every value access goes through the
-        # tables below; an instantiate or a reset at run time is a third cheaper without them
+        # tables below; a reset at run time takes under half the time without them
+        # (docs/performance.md, session 7)
         self._decls: List[tuple] = []
         self.description = self.DESCRIPTION
         self._phase = INSTANTIATED

@@ -78,9 +78,9 @@ def pytest_cmdline_main(config):
     xdist's default (``load``) sends a worker up to half of what is left in one go, so one
     worker could end the run alone on a queue of slow tests while the others idled (60 s of
     a 4 min 26 s run, session 7).  ``loadgroup`` hands out one test (or one group) at a time,
-    and keeps each module marked ``xdist_group`` on one worker, so that its module fixtures
-    and caches (the 40 s closed loops, a short run.py run, a TLS cluster) are made once per
-    run, not once per worker.  The order is the one ``pytest_collection_modifyitems`` sets."""
+    and keeps the tests of an ``xdist_group`` on one worker: those that share a costly module
+    fixture (SHARED_FIXTURES), so that it is made once per run, not once per worker.  The
+    order is the one ``pytest_collection_modifyitems`` sets."""
     worker = getattr(config, "workerinput", None)
     if worker is not None:
         # a worker parses the command line again, without the choice made here: it must send
@@ -184,6 +184,8 @@ def pytest_collection_modifyitems(config, items):
     """The tests that need no FMU first (they run while the FMUs are built), then the slow
     ones, so that the parallel workers do not end on one long test each."""
     items.sort(key=lambda item: ("built" in item.fixturenames, item.get_closest_marker("slow") is None))
+    if not config.pluginmanager.hasplugin("xdist"):
+        return                       # -p no:xdist: no xdist_group marker to give
     for item in items:
         for name in SHARED_FIXTURES.keys() & set(item.fixturenames):
             item.add_marker(pytest.mark.xdist_group(f"{item.module.__name__}.{name}"))

@@ -88,6 +88,15 @@ def test_undisturbed_line_started_on_the_path_stays_on_it(controller):
     assert np.max(np.abs(after(out, "theta", 5.0))) < 1e-3  # heading stays on the line's 0 rad
 
 
+def test_the_tests_of_the_run_cache_share_one_xdist_group(request, sim):
+    # tests/conftest.py: under -n the tests that share `sim` run on one worker, so that each
+    # 40 s case is simulated once per test run
+    if not request.config.pluginmanager.hasplugin("xdist"):
+        pytest.skip("pytest-xdist is not loaded (-p no:xdist)")
+    mark = request.node.get_closest_marker("xdist_group")
+    assert mark is not None and mark.args == (f"{__name__}.sim",)
+
+
 # --- the paper's cases, 40 s ---------------------------------------------------------------
 
 @pytest.mark.slow
