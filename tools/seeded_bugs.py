@@ -26,7 +26,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# id: (category of the issue, file, text, replacement); the text occurs exactly once
+# id: (category of the issue, file, text, replacement); the text occurs exactly once (the paper's
+# path where the code has several: sliding_variable's s, Asmc.step's tau1 and tau2, the master's
+# single-rate step; tests/test_docs.py checks it)
 BUGS = {
     "coriolis-R": ("plant: one wheel's Coriolis term", "plant/wmr.py",
                    "fr = tau_R - bw * wl", "fr = tau_R + bw * wl"),
@@ -44,20 +46,21 @@ BUGS = {
                            "xi2d = (-p.a2 * math.tanh(p.b_obs * (xi1[0] - x1[0])), -p.a2 * math.tanh(p.b_obs * (xi1[1] - x1[1])))",
                            "xi2d = (-p.a1 * math.tanh(p.b_obs * (xi1[0] - x1[0])), -p.a1 * math.tanh(p.b_obs * (xi1[1] - x1[1])))"),
     "observer-xi1-for-xi2": ("controller: observer states inside s", "controller/asmc.py",
-                             "sv = (x2d[0] + k2 * (x2[0] + xi2[0])", "sv = (x2d[0] + k2 * (x2[0] + xi1[0])"),
+                             "\n    sv = (x2d[0] + k2 * (x2[0] + xi2[0])", "\n    sv = (x2d[0] + k2 * (x2[0] + xi1[0])"),
     "k1-k2-swapped": ("controller: k1/k2 swapped", "controller/asmc.py",
-                      "k1, k2 = p.k1, p.k2", "k1, k2 = p.k2, p.k1"),
+                      "xi2d, sv = sliding_variable(p, x1, x2, x2d, xi1, xi2)\n        k1, k2 = p.k1, p.k2\n        # h_w",
+                      "xi2d, sv = sliding_variable(p, x1, x2, x2d, xi1, xi2)\n        k1, k2 = p.k2, p.k1\n        # h_w"),
     "k1-k2-swapped-in-s": ("controller: k1/k2 swapped", "controller/asmc.py",
-                           "sv = (x2d[0] + k2 * (x2[0] + xi2[0]) + k1 * x1[0]",
-                           "sv = (x2d[0] + k1 * (x2[0] + xi2[0]) + k2 * x1[0]"),
+                           "\n    sv = (x2d[0] + k2 * (x2[0] + xi2[0]) + k1 * x1[0]",
+                           "\n    sv = (x2d[0] + k1 * (x2[0] + xi2[0]) + k2 * x1[0]"),
     "tau2-start": ("controller: tau2 period mean -> start value", "controller/asmc.py",
-                   "t2 = self._tau2_mean(h, sv)", "t2 = self.tau2"),
+                   "t2 = self._tau2_mean(h, sv)\n        w = _mv(hinv", "t2 = self.tau2\n        w = _mv(hinv"),
     "ref-outputs-swapped": ("FMU: reference outputs swapped", "fmu_src/core.py",
                             "[tau[0], tau[1], ref[0], ref[1]]", "[tau[0], tau[1], ref[1], ref[0]]"),
     "jacobi-as-gauss-seidel": ("master: ordering", "cosim/engine/master.py",
-                               'if self.order == "jacobi":', "if False:"),
+                               'elif self.order == "jacobi":', "elif False:"),
     "gauss-seidel-as-jacobi": ("master: ordering", "cosim/engine/master.py",
-                               'if self.order == "jacobi":', "if True:"),
+                               'elif self.order == "jacobi":', "elif True:"),
 }
 
 # the test files of the "tests that fail when the physics is wrong" change
