@@ -82,8 +82,10 @@ def fast_tier(copy: Path):
     """Run the fast tier in ``copy``; (exit code, failing tests' summary, seconds)."""
     env = dict(os.environ, PYTHONPATH=str(copy))
     t0 = time.monotonic()
+    # the test of this tool's own patterns fails in every seeded copy, by design: left out
     proc = subprocess.run([sys.executable, "-m", "pytest", "-m", "not slow", "-q",
-                           "-p", "no:cacheprovider", "--ignore", "tests/test_benchmark.py"],
+                           "-p", "no:cacheprovider", "--ignore", "tests/test_benchmark.py",
+                           "--deselect", "tests/test_docs.py::test_every_seeded_bug_applies_to_the_code_as_it_is"],
                           cwd=copy, env=env, capture_output=True, text=True)
     failed = re.findall(r"^(?:FAILED|ERROR) (\S+)", proc.stdout, re.M)
     files = sorted({f.split("::")[0].removeprefix("tests/") for f in failed})
