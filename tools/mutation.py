@@ -118,5 +118,6 @@ def _check_listed() -> int:
     print(f"survivors listed in docs/mutants/: {len(survivors) - len(missing)} of {len(survivors)}")
     return 1 if missing else 0
 
+
 if __name__ == "__main__":
     raise SystemExit(main())

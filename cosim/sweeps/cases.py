@@ -96,13 +96,13 @@ def _frozen(table: str, values: dict):
     return key
 
 
-def _check_case(where: str, case: dict, checked: Optional[set] = None) -> None:
+def _check_case(where: str, case: dict, checked: set) -> None:
     """Raise UsageError naming the case if its plant or controller parameters are refused.
     ``checked``: the tables already found good in this study (most cases share the
     controller's, and a grid repeats the plant's), each checked once."""
     kind = case["controller"]
     tables = (("plant", PlantParams, case["plant"]), (kind, registry.get(kind).params, case["ctrl"]))
-    keys = [_frozen(t, v) if checked is not None else None for t, _, v in tables]
+    keys = [_frozen(t, v) for t, _, v in tables]
     if all(k is not None and k in checked for k in keys):
         return
     what = ", ".join(f"{k} = {v:.6g}" for k, v in case["params"].items() if v is not None)
@@ -117,5 +117,4 @@ def _check_case(where: str, case: dict, checked: Optional[set] = None) -> None:
             cls.from_dict(values)
     except ValueError as exc:
         raise UsageError(f"{label}: {exc}") from None
-    if checked is not None:
-        checked.update(k for k in keys if k is not None)
+    checked.update(k for k in keys if k is not None)
