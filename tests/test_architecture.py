@@ -2,8 +2,9 @@
 the layers, no two modules import each other (directly or round a circle), and no module of
 cosim/ is over 400 lines.
 
-Every ``import`` and ``from ... import`` counts, at module level or inside a function (a lazy
-import is still a dependency); only those under ``if TYPE_CHECKING:`` do not.
+Every ``import`` and ``from ... import`` counts, at module level, inside a function (a lazy
+import is still a dependency) or under ``if TYPE_CHECKING:`` (an annotation that names a module
+above, or round a circle, is the same knot in the design, only hidden from the interpreter).
 """
 from __future__ import annotations
 
@@ -56,12 +57,7 @@ def imports_of(path: Path, known: Set[str]) -> Set[str]:
     """The project modules ``path`` imports (``from pkg import mod`` resolved to ``pkg.mod``)."""
     out = set()
     tree = ast.parse(path.read_text(), str(path))
-    # imports under ``if TYPE_CHECKING:`` are for annotations only: not run, not a dependency
-    typing_only = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If)
-                   and getattr(node.test, "id", None) == "TYPE_CHECKING" for n in ast.walk(node)}
     for node in ast.walk(tree):
-        if id(node) in typing_only:
-            continue
         if isinstance(node, ast.Import):
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
@@ -142,6 +138,16 @@ def test_the_checks_catch_an_upward_import_and_a_circle():
         "cosim.record.writer imports cosim.scenarios (cosim.scenarios is not below cosim.record)",
         "plant.wmr imports cosim.engine.master (cosim.engine is not below plant)"]
     assert circles(graph) == [["cosim.engine.master", "plant.wmr"], ["cosim.sweeps.a", "cosim.sweeps.b"]]
+
+
+def test_an_import_under_type_checking_counts(tmp_path):
+    mod = ROOT / "cosim" / "sweeps" / "cases.py"
+    fake = tmp_path / "cases.py"
+    fake.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                    "    from cosim.sweeps.study import Study\n")
+    known = {"cosim.sweeps.study", "cosim.sweeps.cases"}
+    assert imports_of(fake, known) == {"cosim.sweeps.study"}
+    assert "cosim.sweeps.study" not in imports_of(mod, known | set(project_graph()))
 
 
 def test_imports_only_go_down():

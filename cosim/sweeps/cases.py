@@ -3,7 +3,7 @@ resolved and checked (study.py reads the file; this expands it)."""
 from __future__ import annotations
 
 import itertools
-from typing import TYPE_CHECKING, Dict, List, Optional
+from typing import Dict, List, Optional, Protocol, Sequence
 
 import numpy as np
 
@@ -17,8 +17,19 @@ from plant.wmr import PlantParams
 BASE_COLUMNS = ("case", "point", "sample", "controller", "seed")
 RESULT_COLUMNS = ("status", "error", "steps", "simulated_s", "wall_s", "worker")
 
-if TYPE_CHECKING:
-    from cosim.sweeps.study import Study
+
+class CaseSpace(Protocol):
+    """What expand() reads of a study (cosim.sweeps.study.Study is one): named here, not
+    imported, because study.py imports this module."""
+
+    path: object
+    scenario: object
+    controllers: Sequence[str]
+    factors: Sequence
+    fixed: dict
+    samples: int
+    seed: int
+    n_points: int
 
 
 def _defaults(table: str) -> Dict[str, object]:
@@ -31,7 +42,7 @@ def sample_seed(master: int, sample: int) -> int:
     return int(np.random.SeedSequence(master, spawn_key=(sample,)).generate_state(1)[0])
 
 
-def expand(study: "Study") -> List[dict]:
+def expand(study: CaseSpace) -> List[dict]:
     """Every case: grid points x samples x controllers, with its parameters resolved and checked."""
     grid = [f for f in study.factors if f.kind == "grid"]
     rand = [f for f in study.factors if f.kind == "random"]
