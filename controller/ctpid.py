@@ -31,6 +31,7 @@ from typing import Tuple
 from controller.common import ControllerParams, Measurement, float_pair, saturate, tracking_error
 from controller.kanayama import ANTI_WINDUP_CHOICES, AW_BACK_CALCULATION, AW_OFF
 from controller.reference import Sample, offset_point
+from controller.traction import TractionParams, traction_control
 from plant.params import interpreted, param
 from plant.robot import coriolis_gain, mass_matrix
 
@@ -40,7 +41,7 @@ VEL_ODOMETRY = 1
 
 @interpreted
 @dataclass(frozen=True)
-class CtpidParams(ControllerParams):
+class CtpidGains(ControllerParams):
     """Gains of the computed-torque PID; the inherited fields are its nominal model and reference.
 
     The default gains are the best draw of cosim/studies/tune-ctpid.toml, rounded (docs/baselines.md).
@@ -61,6 +62,13 @@ class CtpidParams(ControllerParams):
                              "integrator under tau_max: 0 none, 1 back-calculation (the integral "
                              "becomes what the limited torque achieves), 2 conditional integration "
                              "(held while a wheel is at the limit)", choices=ANTI_WINDUP_CHOICES)
+
+
+@interpreted
+@dataclass(frozen=True)
+class CtpidParams(TractionParams, CtpidGains):
+    """CtpidGains with traction control on the wheel torques (controller/traction.py, off by
+    default); its fields follow the gains (field order = FMU variables)."""
 
 
 def pid_gains(omega_n: float, zeta: float, omega_i: float) -> Tuple[float, float, float]:
@@ -98,6 +106,7 @@ class Ctpid:
         self.m11, self.m12 = mass_matrix(p)
         self.beta = coriolis_gain(p)
         self.k_p, self.k_d, self.k_i = pid_gains(p.omega_n, p.zeta, p.omega_i)
+        self.traction = traction_control(p)
         self.reset()
 
     def reset(self) -> None:
@@ -155,7 +164,8 @@ class Ctpid:
         # phi_ddot = T^-1 (v_dot, w_dot), T = [[r/2, r/2], [r/(2b), -r/(2b)]] (notes item 9)
         phi_ddot = ((vw_dot[0] + b * vw_dot[1]) / r, (vw_dot[0] - b * vw_dot[1]) / r)
         tau_c = self.torque(phi_ddot, w, m)
-        tau = saturate(tau_c, p.tau_max)
+        # traction control acts on the limited torque; the anti-windup sees what it leaves
+        tau = self.traction.shape(saturate(tau_c, p.tau_max), m)
         self.integral = self._integrate(h, e, tau_c, tau, pd, m, v, w)
         ex, ey = tracking_error(m, ref)
         dg = self.diag

@@ -31,6 +31,7 @@ from typing import Tuple
 
 from controller.common import ControllerParams, Measurement, float_pair, saturate, tracking_error
 from controller.reference import Sample, heading, speed_rate
+from controller.traction import TractionParams, traction_control
 from plant.params import interpreted, param
 from plant.robot import coriolis_gain, mass_matrix
 
@@ -92,7 +93,7 @@ def wheel_command(p, m: Measurement, ref: Sample) -> WheelCommand:
 
 @interpreted
 @dataclass(frozen=True)
-class KanayamaParams(ControllerParams):
+class KanayamaGains(ControllerParams):
     """Gains of the kinematic law and the wheel PI loops; the inherited fields are the nominal model.
 
     The defaults scored best on the tuning score of docs/baselines.md ("Tuning"): a stiff
@@ -114,6 +115,13 @@ class KanayamaParams(ControllerParams):
                              "integral becomes what the limited torque achieves), 2 conditional "
                              "integration (held while the wheel is at the limit)",
                              choices=ANTI_WINDUP_CHOICES)
+
+
+@interpreted
+@dataclass(frozen=True)
+class KanayamaParams(TractionParams, KanayamaGains):
+    """KanayamaGains with traction control on the wheel loops (controller/traction.py, off by
+    default); its fields follow the gains (field order = FMU variables)."""
 
 
 def pi_anti_windup(integral: float, e: float, h: float, tau_c: float, tau: float, k_i: float,
@@ -139,6 +147,7 @@ class Kanayama:
         self.p = p
         self.m11, self.m12 = mass_matrix(p)
         self.beta = coriolis_gain(p)
+        self.traction = traction_control(p)
         self.reset()
 
     def reset(self) -> None:
@@ -172,7 +181,8 @@ class Kanayama:
         ff = self.feedforward(cmd, m)
         rest = (ff[0] + p.K_p * e_v[0], ff[1] + p.K_p * e_v[1])
         tau_c = (rest[0] + p.K_i * self.integral[0], rest[1] + p.K_i * self.integral[1])
-        tau = saturate(tau_c, p.tau_max)
+        # traction control acts on the limited torque, and the integrators see what it leaves
+        tau = self.traction.shape(saturate(tau_c, p.tau_max), m)
         self.integral = (pi_anti_windup(self.integral[0], e_v[0], h, tau_c[0], tau[0], p.K_i, rest[0], p.anti_windup),
                          pi_anti_windup(self.integral[1], e_v[1], h, tau_c[1], tau[1], p.K_i, rest[1], p.anti_windup))
         ex, ey = tracking_error(m, ref)
