@@ -368,6 +368,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 stop = args.stop_time if args.stop_time is not None else sc.stop_time
                 write_comparison(out / f"compare-{sc.name}.rrd", recording_id=f"compare-{sc.name}",
                                  runs={c: r.arrays for c, r in pair.items()}, robot=sc.plant,
+                                 constants={c: r.constants for c, r in pair.items()},
                                  reference_xy=reference_path(traj, 0.0, stop, path=path))
     except WriteError as exc:
         for r in results:

@@ -26,7 +26,7 @@ IDEAL_OUTPUTS = [n for n in OUTPUT_NAMES if n not in LAB]
 ASMC_NAMES = list(dict.fromkeys([*IDEAL_OUTPUTS, "tau_R", "tau_L", *asmc.DIAG_NAMES, "x_Z", "y_Z"]))
 DOSM_NAMES = list(dict.fromkeys([*IDEAL_OUTPUTS, "tau_R", "tau_L", *dosm.DIAG_NAMES, "x_Z", "y_Z"]))
 RERUN = Path(sys.executable).with_name("rerun")
-UNITS = {"m", "N.m", "rad/s", "m/s", "m/s2", "rad"}
+UNITS = {"m", "N.m", "rad/s", "m/s", "m/s2", "rad", "1"}
 
 
 @pytest.fixture(autouse=True)
@@ -180,11 +180,13 @@ def test_asmc_run_round_trip(tmp_path):
     np.testing.assert_allclose(err, np.column_stack([e, np.hypot(e[:, 0], e[:, 1])]), rtol=0, atol=1e-15)
     _, obs = read_series(path, "signals/observer")
     np.testing.assert_array_equal(obs, v[:, [col[n] for n in ("xi2_1", "D1_1", "xi2_2", "D1_2")]])
-    _, est = read_signals(path, ["xi2_err_1", "xi2_err_2"])
-    np.testing.assert_array_equal(est["xi2_err_2"], v[:, col["xi2_2"]] - v[:, col["D1_2"]])
+    # no truth, no design constants: no observer error (it would compare xi2 with the
+    # controller's own x1)
+    assert not {"D1_true_1", "xi2_err_1"} & set(read_signals(path)[1])
     # every signal a plot shows is recorded, nothing else (no x_dot, phi_R...)
     _, cols = read_signals(path)
-    assert set(cols) == {s for p in PLOTS.values() for s, _ in p.series if s in set(ASMC_NAMES) | set(R.DERIVED)}
+    assert set(cols) == {s for p in PLOTS.values() for s, _ in p.series
+                         if s in R.derivable(ASMC_NAMES)}
     assert "x_dot" not in cols and "phi_R" not in cols
     verify(path)
     RrdReader(str(path)).store()   # needs the footer's manifest
@@ -271,9 +273,40 @@ def test_chunks_follow_chunk_rows(tmp_path):
     np.testing.assert_array_equal(read_signals(path, ["tau_R"])[1]["tau_R"], read_signals(path2, ["tau_R"])[1]["tau_R"])
 
 
+TRUTH = [*LAB, "x_P", "y_P"]
+DESIGN = {"lam": 10.0, "d": 0.1}
+
+
+def test_the_observer_is_judged_against_the_truth(tmp_path):
+    """D1 = -lambda x1 of the true pose: equal to the controller's own D1 where the P it used is
+    the true P, and off by lambda times the P it got wrong (eq (12), notes item 12)."""
+    names = ASMC_NAMES + TRUTH
+    t, v = synthetic_run(names, n=400)
+    col = {k: i for i, k in enumerate(names)}
+    lam, d = DESIGN["lam"], DESIGN["d"]
+    th = v[:, col["theta_true"]]
+    p_true = (v[:, col["x_true"]] + d * np.cos(th), v[:, col["y_true"]] + d * np.sin(th))
+    wrong = (0.02, -0.03)   # the controller's P this far from the true P (m)
+    for k, axis in ((0, "x"), (1, "y")):
+        v[:, col[f"{axis}_P"]] = p_true[k] + wrong[k]
+        v[:, col[f"D1_{k + 1}"]] = -lam * v[:, col[f"e_P_{axis}"]]
+    path = tmp_path / "truth.rrd"
+    with RunRecorder(path, recording_id="t", signal_names=names, constants=DESIGN) as rec:
+        rec.log_block(t, v)
+    _, got = read_signals(path, ["D1_true_1", "D1_true_2", "xi2_err_1", "xi2_err_2"])
+    for k in (0, 1):
+        # x1 true = x1 + p_P (used) - p_P (true) = x1 + wrong: D1 true = D1 - lambda wrong
+        np.testing.assert_allclose(got[f"D1_true_{k + 1}"], v[:, col[f"D1_{k + 1}"]] - lam * wrong[k],
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got[f"xi2_err_{k + 1}"], v[:, col[f"xi2_{k + 1}"]] - got[f"D1_true_{k + 1}"],
+                                   rtol=0, atol=1e-15)
+    _, truth = read_series(path, "signals/observer_truth")
+    assert truth.shape == (400, 2)
+
+
 def test_blueprint_layout(tmp_path):
     path = tmp_path / "bp.rrd"
-    write(path, ASMC_NAMES, prefix="asmc", title="paper-circle / asmc")
+    write(path, ASMC_NAMES + TRUTH, prefix="asmc", title="paper-circle / asmc", constants=DESIGN)
     rows = blueprint_rows(path)
     w = views(path)
     recorded = set(read_signals(path, prefix="asmc")[1])
@@ -286,8 +319,9 @@ def test_blueprint_layout(tmp_path):
     assert w[first]["class"] == "2D" and w[first]["origin"] == ["/asmc"]
     plots = [w["/" + p]["name"] for p in rows[grid]["ContainerBlueprint:contents"]]
     assert plots == ["tracking error, reference - M (m)", "tracking error, reference - M, t >= 10 s (m)",
-                     "wheel torque (N.m)", "observer: disturbance D1 and estimate xi2 (m/s)",
-                     "observer estimation error xi2 - D1 (m/s)", "wheel speed (rad/s)"]
+                     "wheel torque (N.m)", "observer: disturbance D1 = -lambda x1 and estimate xi2 (m/s)",
+                     "observer estimation error xi2 - D1, D1 from the plant's true pose (m/s)",
+                     "wheel speed (rad/s)"]
     for x in w.values():
         if x["class"] != "TimeSeries":
             continue
@@ -592,3 +626,17 @@ def test_viewer_moves_the_robot(tmp_path, monkeypatch):
         np.testing.assert_allclose(np.diag(world)[:3], [1, -1, 1])
     finally:
         viewer.quit()
+
+
+def test_a_tyre_plant_s_slip_and_grip_use_are_plotted(tmp_path):
+    tyre = ["slip_ratio_R", "slip_ratio_L", "grip_use_R", "grip_use_L"]
+    path = tmp_path / "tyre.rrd"
+    t, v = write(path, ASMC_NAMES + TRUTH + tyre, blocks=(300,), constants=DESIGN)
+    _, got = read_series(path, "signals/tyre")
+    np.testing.assert_array_equal(got, v[:, -4:])
+    names = {x["name"] for x in views(path).values()}
+    assert {"tyre longitudinal slip ratio (1)", "tyre grip use, |F| / (mu N) (1)"} <= names
+    # a rolling plant has no tyre outputs: no empty tyre views
+    path2 = tmp_path / "rolling.rrd"
+    write(path2, ASMC_NAMES, blocks=(300,))
+    assert "tyre longitudinal slip ratio (1)" not in {x["name"] for x in views(path2).values()}

@@ -10,6 +10,7 @@ from typing import Callable, Dict, List, Optional
 
 import numpy as np
 
+from controller import registry
 from controller.common import ControllerParams
 from cosim.engine.connections import Connection, FmuInstance
 from cosim.engine.fmi import CosimError
@@ -66,6 +67,7 @@ class RunResult:
     metrics: Dict[str, Optional[float]] = field(default_factory=dict)
     recording: str = ""
     arrays: Optional[Dict[str, np.ndarray]] = None
+    constants: Dict[str, float] = field(default_factory=dict)   # design_constants()
 
     def as_json(self) -> Dict:
         d = {"scenario": self.scenario, "controller": self.controller, "step_s": self.step_s,
@@ -81,6 +83,17 @@ def reference_path(trajectory: int, t0: float, t1: float, n: int = 2000, path=No
     nobody described.  ``path``: a user path (controller.paths.Path), drawn instead."""
     fn = sampler(trajectory, path)
     return None if fn is None else sample_xy(fn, t0, t1, n)
+
+
+# the controller's design constants that derived recorded signals need (cosim/record/layout.py)
+DESIGN_CONSTANTS = ("lam", "d")
+
+
+def design_constants(controller: str, ctrl_params: Dict) -> Dict[str, float]:
+    """The controller's values of DESIGN_CONSTANTS it has (lam in 1/s, d in m), overrides of
+    the scenario included."""
+    p = registry.get(controller).params.from_dict(ctrl_params)
+    return {k: float(getattr(p, k)) for k in DESIGN_CONSTANTS if hasattr(p, k)}
 
 
 def metric_signals(names, trajectory: int, path=None) -> List[str]:
@@ -138,6 +151,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
     res = RunResult(scenario.name, controller, step, stop_time)
     plant_params = dict(scenario.plant)
     ctrl_params = scenario.controller_params(controller)
+    res.constants = design_constants(controller, ctrl_params)
     trajectory = int(ctrl_params.get("trajectory", ControllerParams().trajectory))
     ref_path = scenario.reference_path() if needs_generator(scenario.reference) else None
     if builtin_only(scenario.reference) is not None:
@@ -172,7 +186,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
             from cosim.record import RunRecorder, robot_geometry
             run_name = run_name or f"{scenario.name}-{controller}"
             path = Path(out_dir) / f"{run_name}.rrd"
-            recorder = RunRecorder(path, recording_id=run_name,
+            recorder = RunRecorder(path, recording_id=run_name, constants=res.constants,
                                    signal_names=names, robot=robot_geometry(scenario.plant),
                                    reference_xy=reference_path(trajectory, 0.0, stop_time, path=ref_path),
                                    title=f"{scenario.name} / {controller}", connect=connect)

@@ -3,8 +3,9 @@
 What a recording holds (``<p>`` = "" for one run, the controller's name in a comparison):
 
 - ``<p>/signals``: every recorded signal of a sample as one field of the struct component
-  ``Signals:values`` (field = signal name, float64, SI units; ``e_norm`` = hypot(e_x, e_y)
-  and ``xi2_err_k`` = xi2_k - D1_k are derived here). The blueprint's plots pick fields with
+  ``Signals:values`` (field = signal name, float64, SI units; ``e_norm`` = hypot(e_x, e_y),
+  ``D1_true_k`` = -lambda x1_k of the plant's true pose and ``xi2_err_k`` = xi2_k - D1_true_k
+  are derived here, the last two from the controller's lam and d that the runner hands over). The blueprint's plots pick fields with
   component mappings. One struct per sample shares one time and one row-id column among all
   signals, where an entity per signal group repeated both: the files are smaller, and they
   are written as a few large chunks, which the viewer loads many times faster than the
@@ -35,7 +36,8 @@ import importlib
 # not import rerun and pyarrow.
 _WHERE = {
     **dict.fromkeys(("APP_ID", "CHUNK_ROWS", "DERIVED", "GROUPS", "PLOTS", "SHARED", "SIGNALS_COMPONENT",
-                     "STEADY_FROM_S", "TIMELINE", "TRAIL_SEGMENT", "Plot", "plot_signals", "recorded_fields"),
+                     "STEADY_FROM_S", "TIMELINE", "TRAIL_SEGMENT", "Plot", "derivable", "plot_signals",
+                     "recorded_fields"),
                     "layout"),
     **dict.fromkeys(("read_series", "read_signals"), "reader"),
     **dict.fromkeys(("FAMILIES", "FAMILY_NAMES", "GREY", "NEUTRAL", "family_of", "robot_geometry"), "style"),

@@ -28,14 +28,17 @@ class RunRecorder:
                  prefix: str = "", title: str = "", blueprint: bool = True,
                  rec: "rr.RecordingStream | None" = None, connect: Optional[str] = None,
                  controller: Optional[str] = None, family: Optional[int] = None,
-                 target: Optional[str] = "", grid: bool = True, chunk_rows: Optional[int] = None):
+                 target: Optional[str] = "", grid: bool = True, chunk_rows: Optional[int] = None,
+                 constants: Optional[Dict[str, float]] = None):
         self.signal_names = tuple(signal_names)
+        # the controller's design constants some derived signals need (layout.DERIVED: lam, d)
+        self._constants = {k: float(v) for k, v in (constants or {}).items()}
         if len(set(self.signal_names)) != len(self.signal_names):
             raise ValueError("duplicate signal names")
         if controller is None and " / " in title:   # the runner's "<scenario> / <controller>"
             controller = title.rsplit(" / ", 1)[1].strip()
         self._root = root_of(prefix)
-        self.fields = recorded_fields(self.signal_names)
+        self.fields = recorded_fields(self.signal_names, tuple(self._constants))
         idx = {n: i for i, n in enumerate(self.signal_names)}
         self._idx = idx
         true_pose = {"x_true", "y_true", "theta_true"} <= idx.keys()
@@ -110,10 +113,10 @@ class RunRecorder:
                 self._file.check()   # a write error stops the run within this block
 
     def _column(self, v: np.ndarray, name: str) -> np.ndarray:
-        if name in DERIVED:
-            need, fn = DERIVED[name]
-            return fn(*(v[:, self._idx[n]] for n in need))
-        return v[:, self._idx[name]]
+        if name in self._idx:
+            return v[:, self._idx[name]]
+        need, consts, fn = DERIVED[name]
+        return fn(*(self._column(v, n) for n in need), **{c: self._constants[c] for c in consts})
 
     def _write(self) -> None:
         if not self._buffered:
@@ -208,20 +211,22 @@ def open_rrd(rec: rr.RecordingStream, path, blueprint=None, connect: Optional[st
 
 
 def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.ndarray]],
-                     reference_xy, robot: Optional[dict] = None, block: Optional[int] = None) -> None:
+                     reference_xy, robot: Optional[dict] = None, block: Optional[int] = None,
+                     constants: Optional[Dict[str, Dict[str, float]]] = None) -> None:
     """One .rrd with each run (``{"time": s, signal: values}``, keyed by controller) under its
     own prefix, on one time line.
 
     The blueprint puts the robots on one plane, and each plot shows every run's series in the
     run's colour family, labelled ``<CONTROLLER> <series>``. ``block``: rows per chunk
-    (default CHUNK_ROWS).
+    (default CHUNK_ROWS). ``constants``: each run's design constants (RunRecorder), by its key.
     """
+    constants = constants or {}
     rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
     plan = []
     for i, (name, run) in enumerate(runs.items()):
         names = [k for k in run if k != "time"]
         plan.append(Run(root_of(name), title_of(name, name.upper()), family_of(name, default=i),
-                         recorded_fields(names)))
+                         recorded_fields(names, tuple(constants.get(name, {})))))
     shared = frozenset(
         s for s in SHARED
         if all(s in run for run in runs.values()) and len({len(run[s]) for run in runs.values()}) == 1
@@ -243,6 +248,7 @@ def write_comparison(path, *, recording_id: str, runs: Dict[str, Dict[str, np.nd
             style = {**robot_geometry(robot), "label": p.label}
             with RunRecorder(None, recording_id=recording_id, signal_names=names, robot=style,
                              prefix=name, blueprint=False, rec=rec, family=p.family, grid=False,
+                             constants=constants.get(name),
                              # the reference point is the same in every run: drawn once
                              target="/world/target" if i == 0 else None, chunk_rows=block) as rr_run:
                 step = rr_run._chunk_rows or max(len(t), 1)
