@@ -164,8 +164,9 @@ class Ctpid:
         # phi_ddot = T^-1 (v_dot, w_dot), T = [[r/2, r/2], [r/(2b), -r/(2b)]] (notes item 9)
         phi_ddot = ((vw_dot[0] + b * vw_dot[1]) / r, (vw_dot[0] - b * vw_dot[1]) / r)
         tau_c = self.torque(phi_ddot, w, m)
-        # traction control acts on the limited torque; the anti-windup sees what it leaves
-        tau = self.traction.shape(saturate(tau_c, p.tau_max), m)
+        # traction control before the motors' clamp (which would turn the pair's direction);
+        # the anti-windup sees what both leave
+        tau = saturate(self.traction.shape(tau_c, m), p.tau_max)
         self.integral = self._integrate(h, e, tau_c, tau, pd, m, v, w)
         ex, ey = tracking_error(m, ref)
         dg = self.diag

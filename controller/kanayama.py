@@ -181,8 +181,9 @@ class Kanayama:
         ff = self.feedforward(cmd, m)
         rest = (ff[0] + p.K_p * e_v[0], ff[1] + p.K_p * e_v[1])
         tau_c = (rest[0] + p.K_i * self.integral[0], rest[1] + p.K_i * self.integral[1])
-        # traction control acts on the limited torque, and the integrators see what it leaves
-        tau = self.traction.shape(saturate(tau_c, p.tau_max), m)
+        # traction control before the motors' clamp (which would turn the pair's direction);
+        # the integrators see what both leave
+        tau = saturate(self.traction.shape(tau_c, m), p.tau_max)
         self.integral = (pi_anti_windup(self.integral[0], e_v[0], h, tau_c[0], tau[0], p.K_i, rest[0], p.anti_windup),
                          pi_anti_windup(self.integral[1], e_v[1], h, tau_c[1], tau[1], p.K_i, rest[1], p.anti_windup))
         ex, ey = tracking_error(m, ref)

@@ -11,9 +11,18 @@ so that a controller without them runs its old code path:
   so F = (tau - I_w phi_ddot) / r (the wheel's reflected inertia: part of the torque
   spins the wheel up and never reaches the floor).  The torque pair is scaled, direction
   kept, until each |F| is within the friction circle left by the turn's lateral force.
-- ``DemandLimit``: do not ask for more acceleration of P than the grip allows: the
-  commanded acceleration of P (m/s2) is scaled to at most ``a_max``, the lesser of the
-  motors' and the grip's (``accel_limits``).
+  It acts on the law's torque before the motors' clamp: the clamp of one wheel changes the
+  pair's direction (a turn without its braking), the scaling does not.  Since the law's
+  torque is linear in the acceleration of P it asks for (tau = M h^-1 (tau1 + tau2)), the
+  scaling is that demand's, limited to what the grip gives in its direction; with the
+  anti-windup (tau2 tracks what the limited torque achieves) it is the lab set's limit of
+  what the sliding surface asks for.  An isotropic limit of that acceleration at a_max
+  (``accel_limits``) was tried: a sideways acceleration of P costs b/d times more wheel
+  torque than a forward one, so it did not keep the torque within the grip.
+- ``SurfaceLimit``: when the error is large, do not ask to close it faster than the grip
+  can stop: the error x1 of P in the sliding surface (19), s = x2_dot + k2 (x2 + xi2) +
+  k1 x1 + xi2_dot, is limited to ``catch_up_speed`` k2 / k1, so that the approach speed the
+  surface asks, k1 |x1| / k2 on s = 0 with D1 known, is at most ``catch_up_speed``.
 - ``SpinGuard``: detect a spinning (or locked) wheel by comparing its rim speed r phi_dot
   with the ground speed of its contact point, v +- b omega, and recover: the torque is cut
   toward the torque of the sliding friction, less what brings the rim back to the ground
@@ -57,8 +66,18 @@ class TractionParams(Params):
                              "spinning (or locked)", lo=0.0, lo_open=True)
     spin_speed: float = param(0.2, "m/s", "slip speed |r phi_dot - v_c| under which a wheel never counts as "
                               "spinning (encoder quantisation, sensor noise, rest)", lo=0.0)
-    spin_time: float = param(0.05, "s", "time constant in which a spinning wheel's rim speed is brought "
-                             "back to its contact point's ground speed", lo=0.0, lo_open=True)
+    spin_time: float = param(0.02, "s", "time constant in which a spinning wheel's rim speed is brought "
+                             "back to its contact point's ground speed (at least twice the controller "
+                             "period)", lo=0.0, lo_open=True)
+
+
+@interpreted
+@dataclass(frozen=True)
+class SurfaceParams(TractionParams):
+    """TractionParams with the sliding surface's limit (the ASMC's)."""
+
+    catch_up_speed: float = param(0.0, "m/s", "fastest approach to the reference the sliding surface asks "
+                                  "for when the error is large; 0 = no limit", lo=0.0)
 
 
 def wheel_load(p) -> float:
@@ -144,26 +163,29 @@ class GripLimit:
 
 
 def _scale(a: float, c: float, bound: float) -> float:
-    """Largest k in [0, 1] with |k a + c| <= bound (0 when c alone is beyond it)."""
+    """Largest k in [0, 1] with |k a + c| <= bound; when c alone is beyond it, the k in [0, 1]
+    that brings k a + c nearest the bound (0 when the torque's share only adds to c)."""
     if abs(a + c) <= bound:
         return 1.0
-    edge = bound if a > 0.0 else -bound
-    k = (edge - c) / a
-    return min(max(k, 0.0), 1.0)
+    if abs(c) <= bound:
+        return ((bound if a > 0.0 else -bound) - c) / a
+    if a * c >= 0.0:
+        return 0.0
+    return min(((bound if c > 0.0 else -bound) - c) / a, 1.0)
 
 
-class DemandLimit:
-    """The commanded acceleration of P (m/s2, world frame) scaled to at most a_max."""
+class SurfaceLimit:
+    """The error x1 of P (m, world frame) the sliding surface sees, limited to e_max."""
 
-    def __init__(self, p, tau_max: float):
-        self.a_max: float = min(accel_limits(p, tau_max))
+    def __init__(self, p):
+        self.e_max: float = p.catch_up_speed * p.k2 / p.k1
 
-    def limit(self, a: Pair) -> Pair:
-        n = math.hypot(a[0], a[1])
-        if n <= self.a_max:
-            return a
-        k = self.a_max / n
-        return k * a[0], k * a[1]
+    def limit(self, x1: Pair) -> Pair:
+        n = math.hypot(x1[0], x1[1])
+        if n <= self.e_max:
+            return x1
+        k = self.e_max / n
+        return k * x1[0], k * x1[1]
 
 
 class SpinGuard:

@@ -55,8 +55,21 @@ def test_accel_limits_lesser_of_motors_and_grip():
     assert a_m == pytest.approx(ON.r * 20.0 / (m11 + m12), rel=1e-12)
     assert a_g == pytest.approx(ON.r * 0.8 * tr.grip_torque(ON) / (m11 + m12), rel=1e-12)
     assert a_g < a_m            # the lab robot's 20 N.m motors can out-pull mu 0.9 tyres
-    assert tr.DemandLimit(ON, 20.0).a_max == a_g
-    assert tr.DemandLimit(ON.replace(grip_mu=5.0), 20.0).a_max == a_m
+    assert tr.accel_limits(ON.replace(grip_mu=5.0), 20.0)[1] > a_m
+
+
+def test_surface_limit_caps_the_approach_speed():
+    from controller.asmc import AsmcParams
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class Lab(tr.SurfaceParams, AsmcParams):
+        pass
+    lim = tr.SurfaceLimit(Lab(catch_up_speed=1.5, k1=10.0, k2=5.0))
+    assert lim.e_max == pytest.approx(0.75, rel=1e-12)       # k1 e_max / k2 = 1.5 m/s
+    assert lim.limit((0.3, -0.4)) == (0.3, -0.4)
+    out = lim.limit((3.0, -4.0))
+    assert math.hypot(*out) == pytest.approx(0.75, rel=1e-12) and out[0] * -4.0 == pytest.approx(out[1] * 3.0)
 
 
 def test_grip_limit_keeps_forces_in_the_friction_circle_and_the_direction():
@@ -99,12 +112,12 @@ def test_spin_guard_cuts_the_spinning_wheel_only():
     # right wheel's rim at 3 m/s on a robot moving at 1 m/s straight: slip speed 2 m/s
     out = guard.recover((20.0, 20.0), (3.0 / r, 1.0 / r), 1.0, 0.0)
     assert guard.spin == (True, False)
-    assert out[0] == pytest.approx(lim - ON.I_w / (r * 0.05) * 2.0, rel=1e-12)
+    assert out[0] == pytest.approx(lim - ON.I_w / (r * ON.spin_time) * 2.0, rel=1e-12)
     assert out[1] == 20.0
     # a command already below the cap is kept; a locked wheel (slip < 0) is never braked harder
-    assert guard.recover((-20.0, 0.0), (3.0 / r, 1.0 / r), 1.0, 0.0)[0] == -20.0
+    assert guard.recover((-20.0, 0.0), (1.5 / r, 1.0 / r), 1.0, 0.0)[0] == -20.0
     out = guard.recover((-20.0, 0.0), (0.0, 1.0 / r), 1.0, 0.0)
-    assert out[0] == pytest.approx(-lim + ON.I_w / (r * 0.05) * 1.0, rel=1e-12)
+    assert out[0] == pytest.approx(-lim + ON.I_w / (r * ON.spin_time) * 1.0, rel=1e-12)
     # what the floor passes on of a spinning wheel's torque: r mu N at most
     guard.recover((20.0, 20.0), (3.0 / r, 1.0 / r), 1.0, 0.0)
     assert guard.transmitted((20.0, 20.0)) == (lim, 20.0)
@@ -120,7 +133,7 @@ def test_spin_guard_recovery_brings_the_wheel_back():
         tau = guard.recover((20.0, 0.0), (phi_dot, v / r), v, 0.0)[0]
         phi_dot += h * (tau - r * 0.9 * 60.0) / ON.I_w
         t += h
-    assert t < 5 * 0.05 * math.log(3.0 / 0.2)
+    assert t < 5 * ON.spin_time * math.log(3.0 / 0.2)
 
 
 def _measurement(t, v_scale=1.0):

@@ -80,7 +80,7 @@ def scenario_for(path: str, robot: Dict, controller: str) -> scn.Scenario:
 
     The plant's torque limit is the robot's motors', the disturbance (27) is scaled by
     tau_max / 20 N.m (the share of the motors' torque it has on the lab robot), and the lab
-    set is told the limit (tau_max).  DOSM keeps the scenario's table, as in lab-route.
+    set and DOSM are told the limit (tau_max); DOSM keeps the scenario's gains, as in lab-route.
     """
     sc = deepcopy(scn.load(path))
     model, tau = dict(robot["model"]), robot["tau_max"]
@@ -90,7 +90,7 @@ def scenario_for(path: str, robot: Dict, controller: str) -> scn.Scenario:
         sc.plant[k] = getattr(base, k) * tau / LAB_TAU
     table = dict(sc.per_controller.get(controller, {}))
     table.update(model)
-    if controller == "asmc_lab":
+    if controller in ("asmc_lab", "dosm"):
         table["tau_max"] = tau
     sc.per_controller[controller] = table
     return sc
