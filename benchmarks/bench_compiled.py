@@ -128,9 +128,9 @@ def _python_side(m: Master, n: int) -> None:
 
 def _null_do_step(u, t: float, h: float, n: int) -> float:
     """fmi2DoStep through the whole path with the FMU's do_step method replaced by a no-op."""
-    # every bundled copy of fmu_src/core.py in this process (the FMUs run in its interpreter)
-    classes = [sys.modules[k].AdapterCore for k in list(sys.modules)
-               if k.startswith("_wmr") and k.endswith(".fmu_src.core")]
+    # every bundled copy of fmu_src/status.py in this process (the FMUs run in its interpreter)
+    classes = [sys.modules[k].Status for k in list(sys.modules)
+               if k.startswith("_wmr") and k.endswith(".fmu_src.status")]
     saved = {cls: cls.__dict__["do_step"] for cls in classes}
     try:
         for cls in saved:

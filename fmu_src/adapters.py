@@ -1,8 +1,8 @@
-"""FMI 2.0 co-simulation glue (pythonfmu) over the FMU behaviour of fmu_src/core.py.
+"""FMI 2.0 co-simulation glue (pythonfmu) over the FMU kinds of fmu_src/cores/.
 
-The variables, their units, ranges and meanings come from core.py (which reads the
-models' parameter dataclasses and name tuples); this module only makes them pythonfmu
-variables and writes the FMI 2.0 modelDescription details pythonfmu leaves out (units,
+The variables, their units, ranges and meanings come from the cores (fmu_src/variables.py
+reads the models' parameter dataclasses and name tuples); this module only makes them
+pythonfmu variables and writes the FMI 2.0 modelDescription details pythonfmu leaves out (units,
 ranges, exact start values, InitialUnknowns).  pythonfmu's wrapper hands log text on as
 a printf format, so '%' is doubled here.
 """
@@ -15,8 +15,9 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, 
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Status
 
-from fmu_src import core
-from fmu_src.core import CORES, INTEGER, INPUT, OUTPUT, PARAMETER, STRING
+from fmu_src import description
+from fmu_src.cores import CORES
+from fmu_src.variables import INPUT, INTEGER, OUTPUT, PARAMETER, STRING
 
 _CAUSALITY = {PARAMETER: Fmi2Causality.parameter, INPUT: Fmi2Causality.input,
               OUTPUT: Fmi2Causality.output}
@@ -30,7 +31,7 @@ class Fmi2Glue:
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        start, stop, step = core.DEFAULT_EXPERIMENT
+        start, stop, step = description.DEFAULT_EXPERIMENT
         self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
 
     def _variable(self, kind, causality, name, doc, getter, setter):
@@ -82,9 +83,9 @@ class Fmi2Glue:
                 self._typed_xml(typed, sv.get("name"), real is not None, used)
         if used:
             pos = next(i for i, c in enumerate(list(root)) if c.tag == "CoSimulation") + 1
-            root.insert(pos, core.unit_definitions(used))
+            root.insert(pos, description.unit_definitions(used))
         if self.PYTHON:
-            core.declare_python(root, self.PYTHON)
+            description.declare_python(root, self.PYTHON)
         structure = root.find("ModelStructure")
         outputs = structure.find("Outputs")
         if outputs is not None:

@@ -1,7 +1,7 @@
-"""FMI 3.0 co-simulation glue (pythonfmu3) over the FMU behaviour of fmu_src/core.py.
+"""FMI 3.0 co-simulation glue (pythonfmu3) over the FMU kinds of fmu_src/cores/.
 
 The same variables, units, ranges and behaviour as the FMI 2.0 FMUs (fmu_src/adapters.py):
-both read fmu_src/core.py.  What FMI 3.0 changes here:
+both wrap fmu_src/cores/.  What FMI 3.0 changes here:
 
 * types: Real -> Float64, Integer -> Int32; an independent variable ``time`` (s) comes
   first (value reference 0);
@@ -22,8 +22,10 @@ from xml.etree.ElementTree import Element
 from pythonfmu3 import Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Float64, Int32, String
 from pythonfmu3.default_experiment import DefaultExperiment
 
-from fmu_src import core
-from fmu_src.core import CORES, INPUT, INTEGER, OUTPUT, PARAMETER, REAL, RUNNING, STRING
+from fmu_src import description, status
+from fmu_src.cores import CORES
+from fmu_src.status import RUNNING
+from fmu_src.variables import INPUT, INTEGER, OUTPUT, PARAMETER, REAL, STRING
 
 INDEPENDENT = "independent"
 _CAUSALITY = {PARAMETER: Fmi3Causality.parameter, INPUT: Fmi3Causality.input,
@@ -40,7 +42,7 @@ class Fmi3Glue:
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        start, stop, step = core.DEFAULT_EXPERIMENT
+        start, stop, step = description.DEFAULT_EXPERIMENT
         self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
         self._start_known = False
 
@@ -50,7 +52,7 @@ class Fmi3Glue:
 
     def _set_start_time(self, value) -> None:
         """The start time, from the status shim's fmi3EnterInitializationMode (value reference 0)."""
-        if self._phase != core.INITIALIZATION:
+        if self._phase != status.INITIALIZATION:
             self._error(f"time is the independent variable: it cannot be set (value {value!r} ignored)")
         elif not math.isfinite(value):
             self._error(f"enterInitializationMode: start time {value!r} s is not finite")
@@ -83,7 +85,7 @@ class Fmi3Glue:
                     msg = f"doStep at t = {current_time!r} s: the model cannot start there: {exc!r}"
                 if msg:
                     self._error(msg)
-                    self._phase = core.FAILED
+                    self._phase = status.FAILED
                     return False
         return super().do_step(current_time, step_size)
 
@@ -140,11 +142,11 @@ class Fmi3Glue:
                 typed.set("unit", "s")
                 used.add("s")
         pos = next(i for i, c in enumerate(list(root)) if c.tag == "CoSimulation") + 1
-        root.insert(pos, core.unit_definitions(used))
+        root.insert(pos, description.unit_definitions(used))
         for out in root.find("ModelStructure").iter("Output"):
             out.set("dependencies", "")    # outputs change only in doStep
         if self.PYTHON:
-            core.declare_python(root, self.PYTHON, fmi=3)
+            description.declare_python(root, self.PYTHON, fmi=3)
         return root
 
 

@@ -6,10 +6,10 @@ The SSP and cross-check files that run these FMUs are written by ``python cosim/
 Writes WmrPlant.fmu, AsmcController.fmu, DosmController.fmu and ReferenceGenerator.fmu twice: as FMI 2.0
 co-simulation FMUs (pythonfmu) into ``build/fmus/`` and as FMI 3.0 ones (pythonfmu3) into
 ``build/fmus3/`` (the folder beside ``--out`` with a "3" appended; skipped with a message
-when pythonfmu3 is not installed).  Both read the variables and behaviour of
-fmu_src/core.py.  Each FMU bundles its own copy of plant/, controller/, fmu_src/core.py
-and its glue (adapters.py or adapters3.py) under a package named after a hash of those
-sources (``_wmr_<hash>``, ``_wmr3_<hash>``), with the imports rewritten to it.  The
+when pythonfmu3 is not installed), one per FMU kind of fmu_src/cores/ (CORES).  Each
+FMU bundles its own copy of plant/, controller/ and fmu_src/ but for the modules that run
+at build time (BUILD_ONLY) and the other FMI version's glue, under a package named after
+a hash of those sources (``_wmr_<hash>``, ``_wmr3_<hash>``), with the imports rewritten to it.  The
 wrappers find code through Python's module cache, so two FMUs built from different
 sources, or a host that imported ``plant`` from a source tree, can never run each
 other's code: equal module names mean byte-identical code.
@@ -25,17 +25,17 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import os
 import re
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import zipfile
-from pathlib import Path
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Optional
+
+from fmu_src.shim import HEADERS, SHIMS, compile_status_shim, install_shim, python_facts
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -56,12 +56,14 @@ class Flavour:
     prefix: str          # of the bundled package's name
     slave: str           # the base class name the wrapper looks for in the entry script
     platform: str        # binaries/<platform>/ of the Linux binary
-    shim: str            # the status shim's C source in fmu_src/
     wrapper: str         # the Python package that builds the FMU and provides its wrapper
 
 
-FLAVOURS = {2: Flavour(2, "adapters", "_wmr_", "Fmi2Slave", "linux64", "status_shim.c", "pythonfmu"),
-            3: Flavour(3, "adapters3", "_wmr3_", "Fmi3Slave", "x86_64-linux", "status_shim3.c", "pythonfmu3")}
+FLAVOURS = {2: Flavour(2, "adapters", "_wmr_", "Fmi2Slave", "linux64", "pythonfmu"),
+            3: Flavour(3, "adapters3", "_wmr3_", "Fmi3Slave", "x86_64-linux", "pythonfmu3")}
+# modules of fmu_src/ that run at build time only; every other one (and the sub-packages:
+# fmu_src/cores/) goes into the FMUs, but only the glue of the FMU's own FMI version
+BUILD_ONLY = ("build.py", "compile.py", "shim.py")
 
 
 class Fmi3Unavailable(RuntimeError):
@@ -75,9 +77,10 @@ def default_out(fmi: int = 2, out: Path = DEFAULT_OUT) -> Path:
 
 
 def model_ids() -> tuple:
-    """Every FMU the build makes: the plant, each registered controller, the reference generator."""
-    from controller import registry
-    return (PLANT_MODEL_ID,) + tuple(c.model_id for c in registry.CONTROLLERS.values()) + (REFERENCE_MODEL_ID,)
+    """Every FMU the build makes, in the order of fmu_src/cores/ CORES: the plant, each
+    registered controller, the reference generator."""
+    from fmu_src.cores import CORES
+    return tuple(CORES)
 
 
 _IMPORT_RE = re.compile(r"^(\s*from\s+)(plant|controller|fmu_src)(\b)", re.M)
@@ -89,7 +92,9 @@ def source_files(fmi: int = 2):
     files = []
     for pkg in BUNDLED:
         files += sorted((ROOT / pkg).rglob("*.py"))   # sub-packages too (controller/paths/)
-    files += [ROOT / "fmu_src" / n for n in ("__init__.py", "core.py", "native.py", f"{FLAVOURS[fmi].glue}.py")]
+    other_glue = {f"{fl.glue}.py" for fl in FLAVOURS.values() if fl.fmi != fmi}
+    files += sorted(f for f in (ROOT / "fmu_src").rglob("*.py")
+                    if f.parent != ROOT / "fmu_src" or (f.name not in BUILD_ONLY and f.name not in other_glue))
     return files
 
 
@@ -107,7 +112,7 @@ def wrapper(fmi: int):
 
 
 def source_hash(fmi: int = 2, compiled: bool = False) -> str:
-    """Hash of the bundled sources, the shim and this build script (10 hex digits); a
+    """Hash of the bundled sources, the shim and the build scripts (10 hex digits); a
     compiled build (and the compiler script) hashes differently."""
     fl = FLAVOURS[fmi]
     h = hashlib.sha256(f"{fl.wrapper} {wrapper(fmi).__version__}".encode())
@@ -117,8 +122,8 @@ def source_hash(fmi: int = 2, compiled: bool = False) -> str:
         h.update((ROOT / "fmu_src" / "compile.py").read_bytes())
     # the shim records the building Python: another interpreter makes other FMUs
     h.update(repr(sorted(python_facts().items())).encode())
-    shim = [ROOT / "fmu_src" / n for n in (fl.shim, "python_loader.h", "fmi_strings.h")]
-    for f in source_files(fmi) + shim + [Path(__file__).resolve()]:
+    shim = [ROOT / "fmu_src" / n for n in (SHIMS[fmi],) + HEADERS]
+    for f in source_files(fmi) + shim + [Path(__file__).resolve(), ROOT / "fmu_src" / "shim.py"]:
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:10]
@@ -150,98 +155,6 @@ def _stage(dest: Path, pkg: str, fmi: int, compiled: bool = False) -> Path:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(_IMPORT_RE.sub(lambda m: f"{m.group(1)}{pkg}.{m.group(2)}{m.group(3)}", text))
     return root
-
-
-def libpython() -> Optional[Path]:
-    """This interpreter's shared libpython (full path), or None when it was built without
-    --enable-shared (then an FMU in a host without Python has to find one by searching)."""
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
-        return None
-    libdir = sysconfig.get_config_var("LIBDIR")
-    dirs = [libdir, sysconfig.get_config_var("LIBPL")]
-    if libdir and sysconfig.get_config_var("MULTIARCH"):
-        dirs.append(os.path.join(libdir, sysconfig.get_config_var("MULTIARCH")))
-    names = [sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY")]
-    for d in filter(None, dirs):
-        for n in filter(None, names):
-            if (Path(d) / n).is_file():
-                return Path(d) / n
-    return None
-
-
-def python_facts() -> dict:
-    """What the FMUs record of the Python that builds them: the minor version their code
-    is built and tested with, its shared library and its home (sys.base_prefix)."""
-    lib = libpython()
-    return {"version": f"{sys.version_info[0]}.{sys.version_info[1]}",
-            "full_version": sys.version.split()[0],
-            "library": str(lib) if lib else "",
-            "soname": lib.name if lib else f"libpython{sys.version_info[0]}.{sys.version_info[1]}.so.1.0",
-            "home": sys.base_prefix}
-
-
-def _c_string(text: str) -> str:
-    """A C string literal of text (octal escapes for anything but plain printable ASCII)."""
-    out = []
-    for b in text.encode():
-        c = chr(b)
-        out.append(c if 32 <= b < 127 and c not in '"\\?' else f"\\{b:03o}")
-    return '"' + "".join(out) + '"'
-
-
-def compile_status_shim(dest: Path, python: Optional[dict] = None, fmi: int = 2) -> Optional[Path]:
-    """Compile the status shim of an FMI version (fmu_src/status_shim.c, status_shim3.c) into
-    dest (Linux); None, with a warning, without a compiler.
-
-    The building Python's version, library and home (``python``: other values, as
-    python_facts() gives them) go in as WMR_PYTHON_VERSION, WMR_LIBPYTHON and
-    WMR_PYTHONHOME: what the shim loads in a host without Python.  The FMI 3.0 shim is
-    compiled against the FMI 3.0 headers pythonfmu3 ships with its wrapper's sources."""
-    if not sys.platform.startswith("linux"):
-        return None
-    cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
-    if cc is None:
-        print("warning: no C compiler: the FMUs keep pythonfmu's wrapper, which cannot report "
-              "fmi2Error (see fmu_src/status_shim.c) and needs libpython preloaded outside Python",
-              file=sys.stderr)
-        return None
-    py = python_facts() if python is None else python
-    if not py["library"]:
-        print(f"warning: {sys.executable} has no shared libpython (built without --enable-shared): "
-              f"in a host without Python the FMUs will search for {py['soname']}", file=sys.stderr)
-    facts = Path(dest) / "wmr_python.h"
-    facts.write_text("/* the Python that built the FMUs: written by fmu_src/build.py */\n"
-                     f"#define WMR_PYTHON_VERSION {_c_string(py['version'])}\n"
-                     f"#define WMR_LIBPYTHON {_c_string(py['library'])}\n"
-                     f"#define WMR_PYTHONHOME {_c_string(py['home'])}\n")
-    include = []
-    if fmi == 3:
-        headers = Path(wrapper(3).__file__).parent / "pythonfmu-export" / "src" / "fmi"
-        if not (headers / "fmi3Functions.h").is_file():
-            print(f"warning: no FMI 3.0 headers in {headers}: the FMI 3.0 FMUs keep pythonfmu3's "
-                  "wrapper, which cannot report fmi3Error", file=sys.stderr)
-            return None
-        include = ["-I", str(headers)]
-    out = Path(dest) / f"status_shim{'' if fmi == 2 else fmi}.so"
-    subprocess.run([cc, "-shared", "-fPIC", "-O2", "-Wall", "-fvisibility=hidden", "-include", str(facts),
-                    *include, "-o", str(out), str(ROOT / "fmu_src" / FLAVOURS[fmi].shim), "-ldl",
-                    "-lpthread"], check=True)
-    return out
-
-
-def _install_shim(fmu: Path, model_id: str, shim: Path, platform: str) -> None:
-    """Make the shim the FMU's Linux binary, with the wrapper renamed beside it."""
-    lib = f"binaries/{platform}/{model_id}.so"
-    tmp = fmu.with_suffix(".tmp")
-    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == lib:
-                zout.writestr(f"binaries/{platform}/{model_id}_pythonfmu.so", data)
-            else:
-                zout.writestr(item, data)
-        zout.write(shim, lib)
-    tmp.replace(fmu)
 
 
 def _add_compiled(fmu: Path, pkg: str, compiled: Path) -> None:
@@ -345,7 +258,7 @@ def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2, compiled: bo
                                         canHandleVariableCommunicationStepSize=True, **options)
             built[name] = Path(path)
             if shim is not None:
-                _install_shim(built[name], name, shim, fl.platform)
+                install_shim(built[name], name, shim, fl.platform)
             if native_dir is not None:
                 _add_compiled(built[name], pkg, native_dir)
             _add_bytecode(built[name])

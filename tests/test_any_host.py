@@ -34,6 +34,7 @@ from cosim.engine import system
 from cosim.engine import Master
 from cosim.interop.ssp_reader import read_ssp
 from fmu_src import build as fmu_build
+from fmu_src import shim as fmu_shim
 
 HERE = Path(__file__).resolve().parent
 C_HOST = HERE / "c_host" / "host.c"
@@ -140,7 +141,7 @@ def asmc_job(built, tmp_path_factory):
 
 
 def recorded_libpython() -> Path:
-    lib = fmu_build.libpython()
+    lib = fmu_shim.libpython()
     if lib is None:
         pytest.skip(f"{sys.executable} has no shared libpython (built without --enable-shared): "
                     "the FMUs record none, and the shim can only search for one")
@@ -227,8 +228,8 @@ def test_a_wrong_pythonhome_is_reported_instead_of_aborting(asmc_job, c_host, tm
 def test_without_the_recorded_library_the_shim_searches(asmc_job, c_host, tmp_path):
     """An FMU moved to a machine without the building Python: the search (dynamic linker, then
     pythonX.Y on PATH) finds this machine's Python of the same minor version."""
-    shim = fmu_build.compile_status_shim(tmp_path, python={
-        **fmu_build.python_facts(), "library": str(tmp_path / "gone" / f"libpython{PY_VERSION}.so.1.0"),
+    shim = fmu_shim.compile_status_shim(tmp_path, python={
+        **fmu_shim.python_facts(), "library": str(tmp_path / "gone" / f"libpython{PY_VERSION}.so.1.0"),
         "home": str(tmp_path / "gone")})
     if shim is None:
         pytest.skip("no C compiler for the status shim")
@@ -319,7 +320,7 @@ def test_the_fmus_declare_the_python_they_need(built):
         assert py is not None, name
         assert py.get("version") == PY_VERSION and py.get("builtWith") == sys.version.split()[0]
         assert py.get("libraryVariable") == LIBPYTHON_ENV
-        lib = fmu_build.libpython()
+        lib = fmu_shim.libpython()
         if lib is not None:
             assert py.get("library") == lib.name
 

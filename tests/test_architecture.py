@@ -160,10 +160,29 @@ def test_no_circles():
     assert circles(project_graph()) == []
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "cosim").rglob("*.py")), ids=lambda p: str(p.relative_to(ROOT)))
-def test_no_module_of_cosim_is_over_400_lines(path):
+@pytest.mark.parametrize("path", sorted(p for top in ("cosim", "fmu_src") for p in (ROOT / top).rglob("*.py")),
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_module_of_cosim_or_fmu_src_is_over_400_lines(path):
     n = len(path.read_text().splitlines())
     assert n <= MAX_LINES, f"{path.relative_to(ROOT)} has {n} lines: split it by concern"
+
+
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_every_module_an_fmu_imports_is_bundled(fmi):
+    """What the FMI glue imports of the project, round every import, is in the FMU's resources
+    (fmu_src/build.py source_files): a new core module or helper needs no line in the build."""
+    from fmu_src import build
+    graph = project_graph()
+    glue = f"fmu_src.{build.FLAVOURS[fmi].glue}"
+    needed, todo = set(), [glue]
+    while todo:
+        mod = todo.pop()
+        if mod not in needed:
+            needed.add(mod)
+            todo += graph.get(mod, ())
+    bundled = {module_name(f) for f in build.source_files(fmi)}
+    assert needed - bundled == set()
+    assert "fmu_src.cores.plant" in needed and "fmu_src.build" not in bundled
 
 
 # a case process (cosim/sweeps/casechild.py) starts for every case of a study, and a study with

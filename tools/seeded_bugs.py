@@ -55,7 +55,7 @@ BUGS = {
                            "\n    sv = (x2d[0] + k1 * (x2[0] + xi2[0]) + k2 * x1[0]"),
     "tau2-start": ("controller: tau2 period mean -> start value", "controller/asmc.py",
                    "t2 = self._tau2_mean(h, sv)\n        w = _mv(hinv", "t2 = self.tau2\n        w = _mv(hinv"),
-    "ref-outputs-swapped": ("FMU: reference outputs swapped", "fmu_src/core.py",
+    "ref-outputs-swapped": ("FMU: reference outputs swapped", "fmu_src/cores/controller.py",
                             "[tau[0], tau[1], ref[0], ref[1]]", "[tau[0], tau[1], ref[1], ref[0]]"),
     "jacobi-as-gauss-seidel": ("master: ordering", "cosim/engine/master.py",
                                'elif self.order == "jacobi":', "elif False:"),
