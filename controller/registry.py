@@ -2,7 +2,7 @@
 
 Every module that needs the list of controllers reads it here: the scenario tables and
 ``--controller`` choices (cosim/scenarios/, cosim/run.py), the FMUs the build makes and
-their variables (fmu_src/build.py, fmu_src/core.py), the system description, the
+their variables (fmu_src/build.py, fmu_src/cores/controller.py), the system description, the
 in-process loop, sweeps and the generated parameter docs.  Standard library only, so that
 it is bundled into the FMUs with the laws.
 

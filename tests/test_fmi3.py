@@ -1,8 +1,8 @@
 """The FMI 3.0 FMUs (build/fmus3, pythonfmu3): the same models, variables and behaviour as FMI 2.0.
 
 Built by the session build (tests/conftest.py) beside the FMI 2.0 ones, from the same
-declarations (fmu_src/core.py).  Checked here: fmpy's validation, the variables against the
-FMI 2.0 FMUs' (name, causality, variability, unit, range, exact start, description), FMU
+declarations (fmu_src/cores/, fmu_src/variables.py).  Checked here: fmpy's validation, the
+variables against the FMI 2.0 FMUs' (name, causality, variability, unit, range, exact start, description), FMU
 state, errors reported as FMI 2.0 reports them (fmi3Error through fmu_src/status_shim3.c,
 never fatal), our master on FMI 3.0 and on a mixed system, ``run.py --fmi 3``.
 

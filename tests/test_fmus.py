@@ -279,7 +279,7 @@ def test_runtime_parameter_defaults_equal_the_dataclass_exactly(new_instance, na
 
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_an_instance_makes_the_wrappers_variables_only_for_its_model_description(fmi):
-    # fmu_src/core.py: an instantiate or reset at run time declares its variables without the
+    # fmu_src/variables.py: an instantiate or reset at run time declares its variables without the
     # wrapper's objects; to_xml registers them once, numbered as the core numbered them
     mod = pytest.importorskip("fmu_src.adapters" if fmi == 2 else "fmu_src.adapters3")
     for model_id, cls in mod.ADAPTERS.items():
