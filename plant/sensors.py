@@ -1,12 +1,10 @@
-"""The robot's sensors and actuators as a lab has them: noise, encoders, torque limits, lag.
+"""The robot's sensors as a lab has them: noise, encoders, sample-and-hold.
 
 Not in the paper, which assumes perfect velocity and acceleration sensors and unlimited
 torque (docs/paper-notes.md, "Beyond the paper"). Every effect is off at its default, and
 then the code paths are the ideal ones, so the paper's runs are unchanged bit for bit.
+The actuators (torque limit, motor lag) are plant/actuators.py.
 
-* Actuator: the commanded torque is first saturated to +-tau_limit, then passes a
-  first-order lag of time constant motor_lag: the applied torque never exceeds the limit
-  and the lag cannot wind up (plant/wmr.py integrates the lag state with the body).
 * Sensors: zero-mean Gaussian noise per channel from one seeded ``random.Random`` per
   instance, drawn once per sensor sample (each communication step) for every channel in a
   fixed order whenever any noise is on, so that switching one channel off leaves the
@@ -22,6 +20,8 @@ import math
 import random
 from typing import Any, List, Optional, Sequence, Tuple
 
+from plant.actuators import saturate  # noqa: F401  (its home before the split; tests import it here)
+
 # Measured channels that take noise, their index in plant/wmr.py OUTPUT_NAMES, and the
 # PlantParams field giving their standard deviation.  Draw order = this order.
 NOISY = (
@@ -31,13 +31,6 @@ NOISY = (
     ("v", 13, "sigma_vel"), ("omega", 14, "sigma_omega"),
 )
 PHI_R, PHI_L, PHI_DOT_R, PHI_DOT_L = 3, 4, 5, 6
-
-
-def saturate(u: float, limit: float) -> float:
-    """u clamped to +-limit (N.m); limit 0 means no limit."""
-    if limit <= 0.0:
-        return u
-    return -limit if u < -limit else (limit if u > limit else u)
 
 
 class Sensors:

@@ -160,6 +160,12 @@ def test_no_module_of_cosim_is_over_400_lines(path):
     assert n <= MAX_LINES, f"{path.relative_to(ROOT)} has {n} lines: split it by concern"
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "plant").rglob("*.py")), ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_module_of_plant_is_over_400_lines(path):
+    n = len(path.read_text().splitlines())
+    assert n <= MAX_LINES, f"{path.relative_to(ROOT)} has {n} lines: split it by concern"
+
+
 # a case process (cosim/sweeps/casechild.py) starts for every case of a study, and a study with
 # --workers 1 never touches dask: neither may pay for dask's import (0.7 s of CPU) or pyarrow's
 _HEAVY_IMPORTS = """

@@ -30,17 +30,17 @@ ROOT = Path(__file__).resolve().parent.parent
 # path where the code has several: sliding_variable's s, Asmc.step's tau1 and tau2, the master's
 # single-rate step; tests/test_docs.py checks it)
 BUGS = {
-    "coriolis-R": ("plant: one wheel's Coriolis term", "plant/wmr.py",
+    "coriolis-R": ("plant: one wheel's Coriolis term", "plant/body.py",
                    "fr = tau_R - bw * wl", "fr = tau_R + bw * wl"),
-    "coriolis-L": ("plant: one wheel's Coriolis term", "plant/wmr.py",
+    "coriolis-L": ("plant: one wheel's Coriolis term", "plant/body.py",
                    "fl = tau_L + bw * wr", "fl = tau_L - bw * wr"),
-    "dist-swapped": ("plant: disturbance on the wrong wheel", "plant/wmr.py",
+    "dist-swapped": ("plant: disturbance on the wrong wheel", "plant/body.py",
                      "tdr, tdl = td", "tdl, tdr = td"),
-    "dist-R-gets-L": ("plant: disturbance on the wrong wheel", "plant/wmr.py",
+    "dist-R-gets-L": ("plant: disturbance on the wrong wheel", "plant/body.py",
                       "model.g * etad - tdr", "model.g * etad - tdl"),
-    "dist-sign": ("plant: disturbance sign", "plant/wmr.py",
+    "dist-sign": ("plant: disturbance sign", "plant/body.py",
                   "model.g * etad - tdr", "model.g * etad + tdr"),
-    "lateral-C-sign": ("plant: a slip term's sign", "plant/wmr.py",
+    "lateral-C-sign": ("plant: a slip term's sign", "plant/body.py",
                        "gld) - ceta - model.g", "gld) + ceta - model.g"),
     "observer-a1-for-a2": ("controller: observer gains inside s", "controller/asmc.py",
                            "xi2d = (-p.a2 * math.tanh(p.b_obs * (xi1[0] - x1[0])), -p.a2 * math.tanh(p.b_obs * (xi1[1] - x1[1])))",
