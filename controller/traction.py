@@ -57,8 +57,9 @@ class TractionParams(Params):
 
     grip_mu: float = param(0.0, "1", "friction coefficient of the tyres on the floor as the controller "
                            "knows it; 0 = traction keeping off (the tyres never slip)", lo=0.0, hi=5.0)
-    wheel_load: float = param(0.0, "N", "normal load on each driven wheel as the controller knows it; "
-                              "0 = half the nominal weight (m_G + 2 m_w) g (no caster share)", lo=0.0)
+    wheel_load: float = param(0.0, "kg", "load on each driven wheel as a scale under it reads it (its normal "
+                              "force / g) as the controller knows it; 0 = half the nominal mass m_G + 2 m_w "
+                              "(no caster share)", lo=0.0)
     grip_use: float = param(0.8, "1", "share of mu N the controller may ask of a tyre (the rest is "
                             "margin for what it does not know: slope, load transfer, a wetter floor)",
                             lo=0.0, hi=1.0, lo_open=True)
@@ -81,9 +82,9 @@ class SurfaceParams(TractionParams):
 
 
 def wheel_load(p) -> float:
-    """Normal load on each driven wheel (N): ``wheel_load``, or half the nominal weight."""
+    """Normal force on each driven wheel (N): ``wheel_load`` g, or half the nominal weight."""
     n = float(getattr(p, "wheel_load", 0.0))
-    return n if n > 0.0 else 0.5 * (p.m_G + 2.0 * p.m_w) * GRAVITY
+    return (n if n > 0.0 else 0.5 * (p.m_G + 2.0 * p.m_w)) * GRAVITY
 
 
 def grip_torque(p) -> float:

@@ -13,7 +13,7 @@ from controller.reference import circle
 from plant.robot import mass_matrix
 
 # the traction fields with a nominal robot: any controller that has them
-ON = KanayamaParams(grip_mu=0.9, wheel_load=60.0)
+ON = KanayamaParams(grip_mu=0.9, wheel_load=60.0 / 9.81)   # 60 N
 
 
 def _rolling_forces(p, tau, phi_dot, omega):
@@ -36,7 +36,7 @@ def test_defaults_are_off():
 def test_wheel_load_default_is_half_the_nominal_weight():
     p = KanayamaParams(grip_mu=0.9)
     assert tr.wheel_load(p) == pytest.approx(0.5 * (10.0 + 4.0) * 9.81, rel=1e-12)
-    assert tr.wheel_load(ON) == 60.0
+    assert tr.wheel_load(ON) == pytest.approx(60.0, rel=1e-12)
 
 
 def test_grip_torque_reaches_mu_n_with_the_wheels_inertia():
@@ -148,7 +148,7 @@ def _measurement(t, v_scale=1.0):
 @pytest.mark.parametrize("cls,params", [(Kanayama, KanayamaParams), (Ctpid, CtpidParams)])
 def test_baselines_traction_off_is_the_old_law_and_on_acts(cls, params):
     off = cls(params(tau_max=20.0))
-    on = cls(params(tau_max=20.0, grip_mu=0.9, wheel_load=60.0, grip_use=0.2))
+    on = cls(params(tau_max=20.0, grip_mu=0.9, wheel_load=60.0 / 9.81, grip_use=0.2))
     assert isinstance(off.traction, tr.NoTraction)
     m = _measurement(0.0)
     ref = tuple(v + 0.5 for v in circle(0.0)[:2]) + tuple(circle(0.0)[2:])
