@@ -63,12 +63,12 @@ class TractionParams(Params):
     grip_use: float = param(0.8, "1", "share of mu N the controller may ask of a tyre (the rest is "
                             "margin for what it does not know: slope, load transfer, a wetter floor)",
                             lo=0.0, hi=1.0, lo_open=True)
-    spin_slip: float = param(0.2, "1", "slip ratio |r phi_dot - v_c| / |v_c| over which a wheel counts as "
+    spin_slip: float = param(0.1, "1", "slip ratio |r phi_dot - v_c| / |v_c| over which a wheel counts as "
                              "spinning (or locked)", lo=0.0, lo_open=True)
     spin_speed: float = param(0.2, "m/s", "slip speed |r phi_dot - v_c| under which a wheel never counts as "
                               "spinning (encoder quantisation, sensor noise, rest)", lo=0.0)
-    spin_time: float = param(0.02, "s", "time constant in which a spinning wheel's rim speed is brought "
-                             "back to its contact point's ground speed (at least twice the controller "
+    spin_time: float = param(0.01, "s", "time constant in which a spinning wheel's rim speed is brought "
+                             "back to its contact point's ground speed (at least the controller "
                              "period)", lo=0.0, lo_open=True)
 
 

@@ -11,7 +11,8 @@ time, the true pose, the wheel speeds, the torques and the tyre outputs ``slip_r
   (the largest |r phi_dot| / |v_c| of a wheel from 1 s after each crossing to the next, v_c its
   contact point's ground speed from the true pose, over the steps where |v_c| > 0.1 m/s; at most
   2), ``recovery_s`` (the longest time after a crossing until the error is back within 2 cm; at
-  most 3 s, None = never), ``err10_outside_m`` (the largest error after 10 s outside the
+  most 3 s, None = never; ``recoveries_s`` each crossing's, ``patch_peak_error_m`` each one's
+  largest error from entry to 3 s after the exit), ``err10_outside_m`` (the largest error after 10 s outside the
   crossings and the 3 s after each; at most 0.03 m).
 
 The error is the true pose of M against the reference, as the runs' ``max_error_after_10s_m``.
@@ -84,6 +85,7 @@ def grip_figures(arrays: Dict[str, np.ndarray], plant: Dict, error: np.ndarray, 
     vc = (v + b * w, v - b * w)
     rim = (r * arrays["phi_dot_R"], r * arrays["phi_dot_L"])
     worst, recovery = 0.0, 0.0
+    recoveries, peaks = [], []
     excluded = np.zeros_like(inside)
     for k, (a, c) in enumerate(cross):
         nxt = cross[k + 1][0] if k + 1 < len(cross) else float(t[-1]) + 1.0
@@ -95,9 +97,13 @@ def grip_figures(arrays: Dict[str, np.ndarray], plant: Dict, error: np.ndarray, 
         back = np.flatnonzero((t >= c) & (error <= RECOVERY_BAND_M))
         rec = float(t[back[0]]) - c if back.size else None
         recovery = None if rec is None or recovery is None else max(recovery, rec)
+        recoveries.append(None if rec is None else round(rec, 3))
+        peaks.append(round(float(np.max(error[(t >= a) & (t <= c + RECOVERY_WINDOW_S)])), 4))
         excluded |= (t >= a) & (t <= c + RECOVERY_WINDOW_S)
     out["runaway_ratio"] = worst
     out["recovery_s"] = recovery
+    out["recoveries_s"] = recoveries
+    out["patch_peak_error_m"] = peaks
     keep = (t >= 10.0) & ~excluded
     out["err10_outside_m"] = float(np.max(error[keep])) if keep.any() else None
     return out
