@@ -115,7 +115,7 @@ def test_spin_guard_cuts_the_spinning_wheel_only():
     assert out[0] == pytest.approx(lim - ON.I_w / (r * ON.spin_time) * 2.0, rel=1e-12)
     assert out[1] == 20.0
     # a command already below the cap is kept; a locked wheel (slip < 0) is never braked harder
-    assert guard.recover((-20.0, 0.0), (1.5 / r, 1.0 / r), 1.0, 0.0)[0] == -20.0
+    assert guard.recover((-20.0, 0.0), (1.2 / r, 1.0 / r), 1.0, 0.0)[0] == -20.0
     out = guard.recover((-20.0, 0.0), (0.0, 1.0 / r), 1.0, 0.0)
     assert out[0] == pytest.approx(-lim + ON.I_w / (r * ON.spin_time) * 1.0, rel=1e-12)
     # what the floor passes on of a spinning wheel's torque: r mu N at most
