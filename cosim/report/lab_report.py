@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 from cosim import scenarios as scn
-from cosim.report import lab_targets
+from cosim.report import lab_grip, lab_targets
 
 ROOT = Path(__file__).resolve().parents[2]
 DOC = ROOT / "docs" / "lab-conditions.md"
@@ -125,14 +125,16 @@ def _job(args) -> Dict:
     return row
 
 
-def run_all(fmu_dir: Path, jobs: int) -> List[Dict]:
+def run_all(fmu_dir: Path, jobs: int, grip: bool = True) -> List[Dict]:
+    """Every lab run's row, then (``grip``) the tyre scenarios' (cosim/report/lab_grip.py)."""
     work = [(c, ci, vi, str(fmu_dir)) for c in CURVES for ci in range(len(CONDITIONS))
             for vi in range(len(VARIANTS))]
     if jobs > 1:
         import multiprocessing
         with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as pool:
-            return list(pool.map(_job, work))
-    return [_job(w) for w in work]
+            rows = list(pool.map(_job, work))
+            return rows + (lab_grip.run_rows(fmu_dir, pool) if grip else [])
+    return [_job(w) for w in work] + (lab_grip.run_rows(fmu_dir) if grip else [])
 
 
 def _fmt(row: Dict, key: str, fmt: str) -> str:
@@ -238,7 +240,8 @@ def render(rows: List[Dict], study_dir: Optional[Path] = None) -> str:
               "`--controller-period 0.001 --set plant.sensor_period=0 --set plant.sigma_pose=0 ...`; the "
               "previous lab options with `--set asmc.estimator=0 --set asmc.obs_ramp=1 ...` (the values of "
               "`PREVIOUS_LAB_SET`).", ""]
-    lines += lab_targets.estimator_section() + [""]
+    lines += lab_targets.estimator_section()
+    lines += lab_grip.section(rows) + [""]
     return "\n".join(lines)
 
 
@@ -251,9 +254,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--study", type=Path, help="results folder of the lab-starts study to report")
     ap.add_argument("--from-runs", type=Path, metavar="METRICS_JSON",
                     help="render from a metrics.json this command wrote with --out, without running")
+    ap.add_argument("--grip-only", action="store_true",
+                    help="with --from-runs: run the tyre scenarios again and keep the other rows")
     args = ap.parse_args(argv)
     if args.from_runs is not None:
         rows = json.loads(args.from_runs.read_text())
+        if args.grip_only:
+            fmu_dir = args.fmu_dir
+            if fmu_dir is None:
+                from fmu_src.build import DEFAULT_OUT, ensure_fmus
+                ensure_fmus(DEFAULT_OUT)
+                fmu_dir = DEFAULT_OUT
+            rows = [r for r in rows if r.get("kind") != "grip"] + lab_grip.run_rows(fmu_dir)
     else:
         fmu_dir = args.fmu_dir
         if fmu_dir is None:
