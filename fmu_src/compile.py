@@ -32,7 +32,8 @@ DEFAULT_OUT = ROOT / "build" / "compiled"
 # compiled one is compiled too: mypyc takes the subclasses it compiled for the only ones (a law
 # module added to controller/ goes here).  plant/params.py, the registry and the paths stay
 # interpreted.
-COMPILED = ("plant.robot", "plant.disturbances", "plant.body", "plant.actuators", "plant.sensors", "plant.wmr",
+COMPILED = ("plant.robot", "plant.disturbances", "plant.body", "plant.actuators", "plant.sensors", "plant.outputs",
+            "plant.tyre", "plant.tyre_body", "plant.tyre_plant", "plant.wmr",
             "controller.common", "controller.reference",
             "controller.estimator", "controller.asmc", "controller.asmc_lab", "controller.kanayama",
             "controller.dosm", "controller.ctpid")

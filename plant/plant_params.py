@@ -13,6 +13,9 @@ ONSET_DROP = 0
 ONSET_IMPULSE = 1
 ONSET_SMOOTH = 2
 
+TYRE_ROLLING = 0
+TYRE_BRUSH = 1
+
 
 @interpreted
 @dataclass(frozen=True)
@@ -57,3 +60,35 @@ class PlantParams(WmrParams):
                              lo=0, hi=10 ** 9, integer=True)
     sensor_period: float = param(0.0, "s", "sample period of the sensors, which hold their values in "
                                  "between; 0 = every communication step", lo=0.0)
+    # --- the tyre plant (plant/tyre*.py); off by default: the paper's rolling wheels ---------
+    tyre_model: int = param(TYRE_ROLLING, "1",
+                            "wheel-floor contact: 0 rolling wheels with the slips (28) (the paper), 1 tyres "
+                            "with a friction-limited brush law (slip_on and the slips (28) then unused)",
+                            choices={0: "rolling (paper)", 1: "brush tyres"})
+    mu_R: float = param(0.9, "1", "friction coefficient of the right tyre on the floor", lo=0.0, lo_open=True)
+    mu_L: float = param(0.9, "1", "friction coefficient of the left tyre on the floor", lo=0.0, lo_open=True)
+    patch_mu: float = param(0.15, "1", "friction coefficient of either tyre on the floor patch", lo=0.0,
+                            lo_open=True)
+    patch_x_min: float = param(0.0, "m", "floor patch, world x from (no patch when patch_x_min >= patch_x_max)")
+    patch_x_max: float = param(0.0, "m", "floor patch, world x to")
+    patch_y_min: float = param(0.0, "m", "floor patch, world y from")
+    patch_y_max: float = param(0.0, "m", "floor patch, world y to")
+    slope: float = param(0.0, "rad", "inclination of the floor plane (x, y are coordinates in that plane)",
+                         lo=0.0, hi=0.5)
+    slope_dir: float = param(0.0, "rad", "world-frame direction in the floor plane towards which it falls")
+    caster_x: float = param(0.5, "m", "distance from M forward to the caster's floor contact (frictionless "
+                            "swivel caster); sets the normal loads with a and the masses", lo=0.0, lo_open=True)
+    h_G: float = param(0.15, "m", "height of the centre of mass above the floor (load transfer)", lo=0.0)
+    tyre_c_slip: float = param(10.0, "1", "slip stiffness of a tyre per newton of normal load (brush C/N, "
+                               "longitudinal and lateral alike)", lo=0.0, lo_open=True)
+    tyre_v_reg: float = param(0.2, "m/s", "rolling speed below which the slip is taken over this speed "
+                              "(regularises the tyre law near standstill)", lo=0.0, lo_open=True)
+
+    def check(self) -> None:
+        WmrParams.check(self)
+        if self.tyre_model == TYRE_BRUSH:
+            x_c = self.m_G * self.a / (self.m_G + 2.0 * self.m_w)
+            if not self.caster_x > x_c:
+                raise ValueError(
+                    f"{type(self).__name__}: caster_x = {self.caster_x!r} m must lie ahead of the centre of "
+                    f"mass ({x_c:.6g} m ahead of M), or the robot tips over backwards")

@@ -8,70 +8,48 @@ Plain floats and ``math`` only: this code runs inside the plant FMU at every ste
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from typing import Optional, Sequence, Tuple
 
 from plant.actuators import rk4_lag_step, saturate
 from plant.body import State, WmrModel, _body, derivatives, rk4_step
 from plant.disturbances import disturbance, slips
-from plant.plant_params import ONSET_DROP, ONSET_IMPULSE, ONSET_SMOOTH, PlantParams
+from plant.plant_params import ONSET_DROP, ONSET_IMPULSE, ONSET_SMOOTH, TYRE_BRUSH, TYRE_ROLLING, PlantParams
+from plant.outputs import (N_MEASURED, OUTPUT_DOCS, OUTPUT_NAMES, OUTPUT_UNITS, TYRE_OUTPUT_DOCS,
+                           TYRE_OUTPUT_NAMES, TYRE_OUTPUT_UNITS)
 from plant.sensors import Sensors
+from plant.tyre_plant import TyrePlant
 
 # the names the tree imports from here (tests, cosim/, fmu_src/, benchmarks/)
 __all__ = ("OUTPUT_NAMES", "OUTPUT_UNITS", "OUTPUT_DOCS", "N_MEASURED", "Plant", "PlantParams",
            "WmrModel", "State", "derivatives", "rk4_step", "disturbance", "slips",
-           "ONSET_DROP", "ONSET_IMPULSE", "ONSET_SMOOTH")
-
-# Order of Plant.outputs(); the FMU, the controllers' inputs and the recordings use these names.
-OUTPUT_NAMES = (
-    "x", "y", "theta", "phi_R", "phi_L", "phi_dot_R", "phi_dot_L",
-    "x_dot", "y_dot", "theta_dot", "x_ddot", "y_ddot", "theta_ddot",
-    "v", "omega",
-    "gamma_dot_R", "gamma_dot_L", "eta_dot", "tau_d_R", "tau_d_L",
-    "tau_applied_R", "tau_applied_L", "x_true", "y_true", "theta_true",
-)
-# The measured outputs (the first 15) go through plant/sensors.py; the rest are the truth.
-N_MEASURED = 15
-OUTPUT_UNITS = (
-    "m", "m", "rad", "rad", "rad", "rad/s", "rad/s",
-    "m/s", "m/s", "rad/s", "m/s2", "m/s2", "rad/s2",
-    "m/s", "rad/s",
-    "m/s", "m/s", "m/s", "N.m", "N.m",
-    "N.m", "N.m", "m", "m", "rad",
-)
-OUTPUT_DOCS = (
-    "x of the axle centre M, world frame", "y of the axle centre M, world frame", "heading",
-    "right wheel angle", "left wheel angle", "right wheel speed", "left wheel speed",
-    "world-frame velocity of M, x", "world-frame velocity of M, y", "yaw rate",
-    "world-frame acceleration of M, x", "world-frame acceleration of M, y", "yaw acceleration",
-    "forward speed of M including slip, eq (1)", "yaw rate including slip, eq (1)",
-    "longitudinal slip rate acting on the right wheel, eq (28)",
-    "longitudinal slip rate acting on the left wheel, eq (28)",
-    "lateral slip rate acting along the axle, eq (28)",
-    "input disturbance torque acting on the right wheel, eq (27)",
-    "input disturbance torque acting on the left wheel, eq (27)",
-    "torque the right motor applies (after tau_limit and motor_lag)",
-    "torque the left motor applies (after tau_limit and motor_lag)",
-    "true x of M (x is what the pose sensor reports)",
-    "true y of M (y is what the pose sensor reports)",
-    "true heading (theta is what the heading sensor reports)",
-)
-
+           "ONSET_DROP", "ONSET_IMPULSE", "ONSET_SMOOTH", "TYRE_ROLLING", "TYRE_BRUSH", "TyrePlant",
+           "TYRE_OUTPUT_NAMES", "TYRE_OUTPUT_UNITS", "TYRE_OUTPUT_DOCS")
 
 class Plant:
-    """The plant as a sampled system: step() over one communication step, outputs() after it."""
+    """The plant as a sampled system: step() over one communication step, outputs() after it.
+
+    With tyre_model = 1 it is the tyre plant (plant/tyre_plant.py, ``self.tyre``, whose
+    ``state`` has the body velocities): step, outputs and the state go there, and the
+    outputs are ``output_names`` = OUTPUT_NAMES + TYRE_OUTPUT_NAMES."""
 
     def __init__(self, p: PlantParams = PlantParams()):
         self.p = p
         self.model = WmrModel(p)
         self.sensors = Sensors(p)
+        self.tyre: Optional[TyrePlant] = TyrePlant(p) if p.tyre_model == TYRE_BRUSH else None
+        self.output_names: Tuple[str, ...] = OUTPUT_NAMES if self.tyre is None else self.tyre.output_names
         # chosen once: with the lab's actuators and sensors off, the step is the paper's plant
         # and none of their tests sit on the path that runs every step
         self.ideal = (p.tau_limit <= 0.0 and p.motor_lag <= 0.0 and self.sensors.ideal
-                      and p.sensor_period <= 0.0)
+                      and p.sensor_period <= 0.0 and self.tyre is None)
         self.reset()
 
     def reset(self, t0: float = 0.0) -> None:
         p = self.p
+        if self.tyre is not None:
+            self.tyre.reset(t0)
+            self._from_tyre(self.tyre)
+            return
         self.t = t0
         self.state = (p.x0, p.y0, p.theta0, 0.0, 0.0, 0.0, 0.0)
         self.tau = (0.0, 0.0)        # applied torques (N.m): held input, or the lag states
@@ -120,7 +98,21 @@ class Plant:
         self.tau = (tau_R, tau_L)
         self.y = self._truth()
 
+    def _from_tyre(self, ty: TyrePlant) -> None:
+        """The tyre plant's time, outputs and torques, and the states that mean the same in
+        both plants (pose, wheel angles and speeds)."""
+        b = ty.state
+        self.state = (b[0], b[1], b[2], b[3], b[4], b[5], b[6])
+        self.impulse_done = True
+        self.t = self.t_sample = ty.t
+        self.tau = ty.tau
+        self.y = ty.y
+
     def _step_lab(self, t: float, h: float, tau_R: float, tau_L: float) -> None:
+        if self.tyre is not None:
+            self.tyre.step(t, h, tau_R, tau_L)
+            self._from_tyre(self.tyre)
+            return
         p = self.p
         n = p.n_substeps
         dt = h / n
@@ -170,11 +162,17 @@ class Plant:
         return self.y
 
     def get_state(self):
+        if self.tyre is not None:
+            return self.tyre.get_state()
         return {"t": self.t, "state": list(self.state), "tau": list(self.tau),
                 "impulse_done": self.impulse_done, "t_sample": self.t_sample, "y": list(self.y),
                 "sensors": self.sensors.get_state()}
 
     def set_state(self, st) -> None:
+        if self.tyre is not None:
+            self.tyre.set_state(st)
+            self._from_tyre(self.tyre)
+            return
         self.t = float(st["t"])
         x, y, th, pr, pl, wr, wl = (float(v) for v in st["state"])
         self.state = (x, y, th, pr, pl, wr, wl)

@@ -73,11 +73,12 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
         diags.append(diag_of(law.diag))
         if k < n:
             plant_step(t, step, tau[0], tau[1])
-    rows_np = _array(rows, len(OUTPUT_NAMES))
+    names = pl.output_names      # OUTPUT_NAMES, and the tyre outputs after them for a tyre plant
+    rows_np = _array(rows, len(names))
     taus_np = _array(taus, 2)
     diags_np = _array(diags, len(diag_names))
     out = {"time": t0 + step * np.arange(n + 1)}
-    out.update({nm: rows_np[:, i] for i, nm in enumerate(OUTPUT_NAMES)})
+    out.update({nm: rows_np[:, i] for i, nm in enumerate(names)})
     out["tau_R"], out["tau_L"] = taus_np[:, 0], taus_np[:, 1]
     out.update({nm: diags_np[:, i] for i, nm in enumerate(diag_names)})
     return out
