@@ -1,6 +1,6 @@
 """The import structure of docs/architecture.md, checked on the code: imports only go down
 the layers, no two modules import each other (directly or round a circle), and no module of
-cosim/ is over 400 lines.
+plant/, controller/, fmu_src/ or cosim/ is over 400 lines.
 
 Every ``import`` and ``from ... import`` counts, at module level, inside a function (a lazy
 import is still a dependency) or under ``if TYPE_CHECKING:`` (an annotation that names a module
@@ -160,16 +160,33 @@ def test_no_circles():
     assert circles(project_graph()) == []
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "cosim").rglob("*.py")), ids=lambda p: str(p.relative_to(ROOT)))
-def test_no_module_of_cosim_is_over_400_lines(path):
+# the layers of models and glue; controller/ joins once the ASMC is split into its parts
+SIZED = ("plant", "fmu_src", "cosim")
+
+
+@pytest.mark.parametrize("path", sorted(p for top in SIZED for p in (ROOT / top).rglob("*.py")),
+                         ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_module_is_over_400_lines(path):
     n = len(path.read_text().splitlines())
     assert n <= MAX_LINES, f"{path.relative_to(ROOT)} has {n} lines: split it by concern"
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "plant").rglob("*.py")), ids=lambda p: str(p.relative_to(ROOT)))
-def test_no_module_of_plant_is_over_400_lines(path):
-    n = len(path.read_text().splitlines())
-    assert n <= MAX_LINES, f"{path.relative_to(ROOT)} has {n} lines: split it by concern"
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_every_module_an_fmu_imports_is_bundled(fmi):
+    """What the FMI glue imports of the project, round every import, is in the FMU's resources
+    (fmu_src/build.py source_files): a new core module or helper needs no line in the build."""
+    from fmu_src import build
+    graph = project_graph()
+    glue = f"fmu_src.{build.FLAVOURS[fmi].glue}"
+    needed, todo = set(), [glue]
+    while todo:
+        mod = todo.pop()
+        if mod not in needed:
+            needed.add(mod)
+            todo += graph.get(mod, ())
+    bundled = {module_name(f) for f in build.source_files(fmi)}
+    assert needed - bundled == set()
+    assert "fmu_src.cores.plant" in needed and "fmu_src.build" not in bundled
 
 
 # a case process (cosim/sweeps/casechild.py) starts for every case of a study, and a study with
