@@ -11,7 +11,7 @@ cosim/engine/inprocess.py (5 s each by default) and saves every output array: ru
 ``compare-arrays``.  ``run`` runs paper-circle, paper-trifolium and lab-circle with ASMC and DOSM (run.py's
 defaults otherwise) in this checkout.  ``compare`` compares two such folders: each
 metrics.json value but wall time with ``==`` (None with None), and each recording's
-signals sample by sample (NaN equal to NaN).  Run ``run`` in the checkout before a
+signals sample by sample (NaN equal to NaN); signals the reference lacks are listed, not compared.  Run ``run`` in the checkout before a
 change and in the one after, then ``compare``.  A reference metrics file on its own
 (``/work/shared/hooks/paper-metrics.json``) is compared on the keys it has.
 """
@@ -74,9 +74,14 @@ def compare(ref: Path, out: Path) -> int:
                 continue
             t0, a = read_signals(f)
             t1, b = read_signals(out / f.name)
-            if not np.array_equal(t0, t1) or list(a) != list(b):
-                bad.append(f"{f.name}: times or signal names differ")
+            missing = [n for n in a if n not in b]
+            if not np.array_equal(t0, t1) or missing:
+                bad.append(f"{f.name}: times differ or signals missing ({', '.join(missing)})")
                 continue
+            added = [n for n in b if n not in a]
+            if added:
+                # a new output (the tyre plant's on the plant FMU) is not a change of the run
+                print(f"{f.name}: signals added, not compared: {', '.join(added)}")
             for name in a:
                 samples += a[name].size
                 if not np.array_equal(a[name], b[name], equal_nan=True):

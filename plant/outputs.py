@@ -45,9 +45,9 @@ OUTPUT_DOCS = (
 TYRE_OUTPUT_NAMES = ("slip_ratio_R", "slip_ratio_L", "grip_use_R", "grip_use_L")
 TYRE_OUTPUT_UNITS = ("1", "1", "1", "1")
 TYRE_OUTPUT_DOCS = (
-    "longitudinal slip ratio of the right tyre, (r phi_dot_R - V) / max(|V|, tyre_v_reg), V the speed of "
-    "its wheel centre; 0 for rolling wheels",
-    "longitudinal slip ratio of the left tyre (as the right); 0 for rolling wheels",
+    "longitudinal slip ratio of the right tyre, (r phi_dot_R - V) / max(|r phi_dot_R|, |V|, 0.05 m/s), "
+    "V the forward speed of its wheel centre; 0 for rolling wheels",
+    "longitudinal slip ratio of the left tyre (as slip_ratio_R); 0 for rolling wheels",
     "share of its grip the right tyre uses, |F| / (mu N); 0 for rolling wheels",
     "share of its grip the left tyre uses, |F| / (mu N); 0 for rolling wheels",
 )

@@ -63,12 +63,18 @@ def brush_force(v_sx: float, v_sy: float, v_roll: float, mu: float, c_slip: floa
     return -k * sx, -k * sy
 
 
-def slip_ratio(v_x: float, v_roll: float, v_reg: float) -> float:
-    """Practical longitudinal slip (r phi_dot - V_x) / |V_x| (1), the denominator held at
-    least v_reg (m/s): 0 rolling, -1 locked, > 0 spinning (driving)."""
-    den = abs(v_x)
-    if den < v_reg:
-        den = v_reg
+SLIP_SPEED = 0.05   # m/s: the slip ratio's denominator never falls below it (the MuJoCo plant's too)
+
+
+def slip_ratio(v_x: float, v_roll: float) -> float:
+    """Longitudinal slip ratio (r phi_dot - V_x) / max(|r phi_dot|, |V_x|, SLIP_SPEED) (1) of a
+    wheel whose centre moves forward at V_x with rolling speed r phi_dot (m/s): 0 rolling,
+    -1 locked, towards 1 spinning; 0 at rest."""
+    den = abs(v_roll)
+    if abs(v_x) > den:
+        den = abs(v_x)
+    if den < SLIP_SPEED:
+        den = SLIP_SPEED
     return (v_roll - v_x) / den
 
 

@@ -86,14 +86,14 @@ class TyrePlant:
         u_dot, v_dot, w_dot, gxr, gyr, gxl, gyl, mu_r, mu_l = ex[0], ex[1], ex[2], ex[3], ex[4], ex[5], \
             ex[6], ex[7], ex[8]
         c, sn = math.cos(th), math.sin(th)
-        r, b, v_reg = m.r, m.b, m.v_reg
+        r, b = m.r, m.b
         vxr, vxl = u + b * w, u - b * w
         return (x, y, th, pr, pl, wr, wl,
                 u * c - v * sn, u * sn + v * c, w,
                 u_dot * c - u * sn * w - v_dot * sn - v * c * w,
                 u_dot * sn + u * c * w + v_dot * c - v * sn * w, w_dot,
                 u, w, vxr - r * wr, vxl - r * wl, v, tdr, tdl, tr, tl, x, y, th,
-                slip_ratio(vxr, r * wr, v_reg), slip_ratio(vxl, r * wl, v_reg),
+                slip_ratio(vxr, r * wr), slip_ratio(vxl, r * wl),
                 math.sqrt(gxr * gxr + gyr * gyr) / mu_r, math.sqrt(gxl * gxl + gyl * gyl) / mu_l)
 
     def outputs(self) -> Tuple[float, ...]:

@@ -148,8 +148,10 @@ def test_plant_interface(fmus):
         assert (v.type, v.variability, v.unit) == ("Real", "continuous", "N.m")
     outputs = p.names("output")
     assert set(PLANT_REQUIRED_OUTPUTS) <= set(outputs)
-    assert outputs == list(pwmr.OUTPUT_NAMES)
-    assert [p.vars[n].unit for n in outputs] == list(pwmr.OUTPUT_UNITS)
+    assert outputs == list(pwmr.OUTPUT_NAMES + pwmr.TYRE_OUTPUT_NAMES)
+    # a dimensionless output ("1") carries no unit in the modelDescription
+    assert [p.vars[n].unit for n in outputs] == [None if u == "1" else u
+                                                 for u in pwmr.OUTPUT_UNITS + pwmr.TYRE_OUTPUT_UNITS]
     assert all(p.vars[n].type == "Real" for n in outputs)
     for n in ("x0", "y0", "theta0"):
         v = p.vars[n]
@@ -804,6 +806,30 @@ def test_case1_over_the_master(fmu_files, kind):
     assert len(x) == 3001 and np.all(np.isfinite(x)) and np.all(np.isfinite(y))
     # one period of computation delay: close to, not equal to, the reference
     assert math.hypot(x[-1] - ref["x"][-1], y[-1] - ref["y"][-1]) <= 0.2  # m
+
+
+def test_the_plant_fmu_on_tyres_is_the_inprocess_tyre_plant(fmu_files):
+    # tyre_model = 1 through the FMU: the same floats as the models called directly, the tyre
+    # outputs included; the rolling plant reports 0 for them
+    grip = {}
+    for tyres, plant, stop in ((1, dict(CASE1, tyre_model=1, tau_limit=20.0), 1.0), (0, dict(CASE1), 0.1)):
+        insts = [FmuInstance("ctrl", fmu_files[CONTROLLERS["asmc"]], {"trajectory": CIRCLE}),
+                 FmuInstance("plant", fmu_files["WmrPlant"], plant)]
+        blocks = []
+        with Master(insts, step=H, order="gauss-seidel") as m:
+            m.initialize()
+            m.run(stop, on_block=lambda t, r: blocks.append(r.copy()))
+            names = m.signal_names
+        rows = np.concatenate(blocks)
+        ref = run_closed_loop("asmc", CIRCLE, stop, H, plant=plant)
+        assert rows.shape[0] == len(ref["x"])
+        for n in pwmr.TYRE_OUTPUT_NAMES + ("x", "y", "phi_dot_R", "v", "eta_dot"):
+            got = rows[:, names.index(f"plant.{n}")]
+            want = ref[n] if tyres or n not in pwmr.TYRE_OUTPUT_NAMES else np.zeros_like(got)
+            assert np.max(np.abs(got - want)) <= 1e-9, (tyres, n)
+        grip[tyres] = float(np.max(rows[:, names.index("plant.grip_use_R")]))
+    # case 1's catch-up at 20 N.m slides the tyres (full grip used); rolling wheels report 0
+    assert grip[1] >= 0.99 and grip[0] == 0.0
 
 
 def test_master_reports_the_fmu_that_failed(fmu_files):

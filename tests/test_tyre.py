@@ -58,10 +58,12 @@ def test_a_locked_wheel_slides_at_mu_n_against_the_motion(vsx, vsy):
 
 
 def test_slip_ratio_and_grip_use_on_hand_cases():
-    assert slip_ratio(1.0, 1.0, 0.2) == 0.0
-    assert slip_ratio(1.0, 0.0, 0.2) == -1.0          # locked
-    assert slip_ratio(1.0, 1.5, 0.2) == pytest.approx(0.5, abs=1e-15)
-    assert slip_ratio(0.0, 0.1, 0.2) == pytest.approx(0.5, abs=1e-15)   # regularised at standstill
+    assert slip_ratio(1.0, 1.0) == 0.0
+    assert slip_ratio(0.0, 0.0) == 0.0                # at rest
+    assert slip_ratio(1.0, 0.0) == -1.0               # locked
+    assert slip_ratio(1.0, 1.25) == pytest.approx(0.2, abs=1e-15)     # spinning 25 % fast
+    assert slip_ratio(-1.0, -1.25) == pytest.approx(-0.2, abs=1e-15)  # the same, backwards
+    assert slip_ratio(0.0, 0.01) == pytest.approx(0.2, abs=1e-15)     # the floor at standstill
     # small slip: the brush's slope is the stiffness C (per newton): F/N = -C sigma
     gx, _ = brush_force(-1e-4, 0.0, 1.0, 0.9, 10.0, 0.2)
     assert gx == pytest.approx(1e-3, rel=1e-3)
