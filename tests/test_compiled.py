@@ -201,3 +201,34 @@ def test_compiled_fmus_give_the_floats_of_the_pure_ones_and_fall_back(fmu_dir, t
     run2 = _fmu_log(other)
     assert len(run2["log"]) == 1 and "pure Python source: the compiled models are for .cpython-39" in run2["log"][0]
     assert run2["n"] == run["n"] == 6 and run2["outputs"] == run["outputs"]
+
+
+_TYRE_CHILD = """
+import sys
+import numpy as np
+import cosim
+from cosim.engine.inprocess import run_closed_loop
+plant = dict(tyre_model=1, tau_limit=20.0, motor_lag=0.01, patch_x_min=4.0, patch_x_max=6.0,
+             patch_y_min=-4.0, patch_y_max=4.0, slope=0.05, slope_dir=1.0)
+np.savez(sys.argv[1], **run_closed_loop("asmc", None, 2.0, 1e-3, plant=plant))
+print(cosim.MODELS)
+"""
+
+
+@pytest.mark.slow
+def test_compiled_tyre_plant_gives_the_same_floats(compiled_dir, tmp_path):
+    """The tyre plant (tyre_model = 1: patch, slope, lag, limit, sliding at case 1's start),
+    2 s in-process: every output array of the compiled models == the source's."""
+    outs = {}
+    for kind, env in (("compiled", {"WMR_COMPILED": str(compiled_dir), "WMR_MODELS": ""}),
+                      ("pure", {"WMR_MODELS": "pure"})):
+        proc = subprocess.run([sys.executable, "-c", _TYRE_CHILD, str(tmp_path / f"{kind}.npz")], cwd=ROOT,
+                              env={**os.environ, **env}, capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        outs[kind] = proc.stdout
+    assert "compiled models (mypyc" in outs["compiled"] and "pure Python source" in outs["pure"]
+    with np.load(tmp_path / "compiled.npz") as a, np.load(tmp_path / "pure.npz") as b:
+        assert sorted(a.files) == sorted(b.files) and "grip_use_R" in a.files
+        differ = [k for k in a.files if not np.array_equal(a[k], b[k])]
+        assert not differ, differ
+        assert np.max(a["grip_use_R"]) > 0.99      # the run slid: the saturated branch ran too

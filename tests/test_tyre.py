@@ -163,7 +163,8 @@ def test_friction_never_adds_energy():
 
 def test_stable_at_1_ms_near_standstill():
     # torques that reverse the robot through zero speed every 0.5 s, on a 3 degree slope with
-    # the disturbance (27) on: the 1 ms run is the 0.1 ms run to 1e-4 (no numerical ringing)
+    # the disturbance (27) on: the 1 ms run is the 0.1 ms run to 1e-6 (no numerical ringing;
+    # 6e-9 here, 2e-4 with tyre_v_reg = 0.02 m/s, where the tyre's mode is beyond RK4's reach)
     def torques(t):
         a = 1.5 * math.sin(2.0 * math.pi * t)
         return a, a
@@ -172,7 +173,7 @@ def test_stable_at_1_ms_near_standstill():
     a = _run(PlantParams(**base), torques, 2.0)
     b = _run(PlantParams(**base, n_substeps=10), torques, 2.0)
     for i in range(10):
-        assert a.tyre.state[i] == pytest.approx(b.tyre.state[i], abs=1e-4), i
+        assert a.tyre.state[i] == pytest.approx(b.tyre.state[i], abs=1e-6), i
     # at rest on the flat with no torque and no disturbance: exactly at rest
     c = _run(PlantParams(**TYRE, dist_on=0), lambda t: (0.0, 0.0), 0.5)
     assert c.tyre.state == (5.0, -3.2, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
