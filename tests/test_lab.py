@@ -220,6 +220,8 @@ def test_fmu_multirate_run_equals_the_inprocess_loop(fmu_dir, scenario, controll
                          ctrl=sc.controller_params(controller), controller_period=0.005)
     for name in ("x_true", "y_true", "theta_true", "x", "tau_R", "tau_L", "tau_applied_R"):
         assert np.max(np.abs(r.arrays[name] - ip[name])) <= 1e-9, name
+    # a plant without tyres: its tyre outputs (0 throughout) are not kept
+    assert not {"slip_ratio_R", "grip_use_L"} & r.arrays.keys()
 
 
 def test_metrics_judge_the_true_pose_and_count_saturation(fmu_dir):

@@ -6,7 +6,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Dict, List, Optional
+from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from cosim.engine.reference import builtin_only, needs_generator, sample_xy, sam
 from cosim.record.safe_io import WriteError
 from cosim.scenarios import Scenario
 from cosim.engine.system import CONTROLLER, PLANT, closed_loop
+from plant.outputs import TYRE_OUTPUT_NAMES
 
 _stop_requested = {"signal": None, "event": None}
 
@@ -94,6 +95,15 @@ def design_constants(controller: str, ctrl_params: Dict) -> Dict[str, float]:
     the scenario included."""
     p = registry.get(controller).params.from_dict(ctrl_params)
     return {k: float(getattr(p, k)) for k in DESIGN_CONSTANTS if hasattr(p, k)}
+
+
+def idle_signals(names, plant_params: Dict) -> Tuple[str, ...]:
+    """Outputs that hold no information in this run: the tyre outputs of WmrPlant without
+    tyres (0 throughout). Recordings and kept arrays leave them out, so a rolling run shows
+    no empty tyre plots."""
+    if int(plant_params.get("tyre_model", 0)) == 0:
+        return tuple(n for n in TYRE_OUTPUT_NAMES if n in names)
+    return ()
 
 
 def metric_signals(names, trajectory: int, path=None) -> List[str]:
@@ -180,13 +190,14 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                 masters[key] = master
             master.initialize()
         names = [s.split(".", 1)[1] for s in master.signal_names]
-        wanted = names if keep_arrays else metric_signals(names, trajectory, ref_path)
+        idle = idle_signals(names, plant_params)
+        wanted = [n for n in names if n not in idle] if keep_arrays else metric_signals(names, trajectory, ref_path)
         idx = {n: names.index(n) for n in wanted}
         if out_dir is not None:
             from cosim.record import RunRecorder, robot_geometry
             run_name = run_name or f"{scenario.name}-{controller}"
             path = Path(out_dir) / f"{run_name}.rrd"
-            recorder = RunRecorder(path, recording_id=run_name, constants=res.constants,
+            recorder = RunRecorder(path, recording_id=run_name, constants=res.constants, omit=idle,
                                    signal_names=names, robot=robot_geometry(scenario.plant),
                                    reference_xy=reference_path(trajectory, 0.0, stop_time, path=ref_path),
                                    title=f"{scenario.name} / {controller}", connect=connect)

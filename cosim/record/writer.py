@@ -29,7 +29,7 @@ class RunRecorder:
                  rec: "rr.RecordingStream | None" = None, connect: Optional[str] = None,
                  controller: Optional[str] = None, family: Optional[int] = None,
                  target: Optional[str] = "", grid: bool = True, chunk_rows: Optional[int] = None,
-                 constants: Optional[Dict[str, float]] = None):
+                 constants: Optional[Dict[str, float]] = None, omit: Sequence[str] = ()):
         self.signal_names = tuple(signal_names)
         # the controller's design constants some derived signals need (layout.DERIVED: lam, d)
         self._constants = {k: float(v) for k, v in (constants or {}).items()}
@@ -38,7 +38,9 @@ class RunRecorder:
         if controller is None and " / " in title:   # the runner's "<scenario> / <controller>"
             controller = title.rsplit(" / ", 1)[1].strip()
         self._root = root_of(prefix)
-        self.fields = recorded_fields(self.signal_names, tuple(self._constants))
+        # ``omit``: signals that are in the rows but not worth a field (idle outputs)
+        self.fields = tuple(f for f in recorded_fields(self.signal_names, tuple(self._constants))
+                            if f not in set(omit))
         idx = {n: i for i, n in enumerate(self.signal_names)}
         self._idx = idx
         true_pose = {"x_true", "y_true", "theta_true"} <= idx.keys()
