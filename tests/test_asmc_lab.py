@@ -83,7 +83,7 @@ def test_a_robots_scenario_sets_plant_and_nominal_model_and_scales_the_disturban
             assert sc.plant[k] == v and sc.per_controller[ctrl][k] == v
         assert sc.plant["tau_limit"] == 3.0
         assert sc.plant["dist_bias_R"] == pytest.approx(2.0 * 3.0 / 20.0, rel=1e-15)
-        assert sc.per_controller[ctrl].get("tau_max") == (3.0 if ctrl == "asmc_lab" else None)
+        assert sc.per_controller[ctrl].get("tau_max") == 3.0     # both told the motors' limit
         scn.check_params("x", "plant", sc.plant)
         scn.check_params("x", ctrl, sc.per_controller[ctrl])
 
