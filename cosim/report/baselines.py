@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 from cosim.report import baselines_figures as figs
+from cosim.report import baselines_grip
 from cosim.report import baselines_runs as br
 from cosim.report.baselines_runs import ERR, LAB_LABELS, LABELS, RIPPLE, score, select, tune_score as current_score
 from cosim.report.baselines_text import LAWS, PROCEDURE
@@ -80,6 +81,19 @@ def table_lines(table: List[dict], top: int) -> List[str]:
     cols = list(table[0])
     return (["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
             + ["| " + " | ".join(_cell(r[c]) for c in cols) + " |" for r in table[:top]])
+
+
+def grip_best(runs: Path) -> Dict[str, Optional[Dict]]:
+    """Each grip-tuning study's best draw (cosim/report/baselines_grip.py), None where not run."""
+    out: Dict[str, Optional[Dict]] = {}
+    for _, _, name in baselines_grip.CONTROLLERS:
+        d = runs / name
+        if (d / "results.parquet").is_file():
+            _, srows, gains = read_study(d)
+            out[name] = baselines_grip.best_draw(srows, gains, score_draws)
+        else:
+            out[name] = None
+    return out
 
 
 def run_tuning(names: Sequence[str], runs: Path, fmu_dir: Optional[Path]) -> None:
@@ -269,6 +283,7 @@ def render(rows: Sequence[Dict], runs: Path = RUNS) -> str:
     lines += grid_lines(rows, "noise", "level", br.NOISE_LEVELS, LAB_LABELS, "noise")
     lines += ["", f"![err10 and ripple against the slip amplitude](images/{figs.SLIP_PNG})", ""]
     lines += grid_lines(rows, "slip", "level", br.SLIP_LEVELS, LAB_LABELS, "slip")
+    lines += baselines_grip.section([r for r in rows if r.get("kind") == "grip"], grip_best(runs))
     lines += ["", "Reproduce a row: `python cosim/run.py --scenario lab-circle --controller ctpid --no-progress "
               "--out /tmp/y` (metrics in /tmp/y/metrics.json); a tuned variant with its gains as `--set`, e.g. "
               "DOSM (tuned): `--controller dosm` "
@@ -287,7 +302,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--fmu-dir", type=Path, help="FMU folder (default: build/fmus, built when stale)")
     ap.add_argument("--no-tuning", action="store_true", help="do not run missing tuning studies")
     ap.add_argument("--only", metavar="KIND", action="append",
-                    help="run only jobs of this kind (case, condition, tune_seed, noise, slip, starts, mismatch)")
+                    help="run only jobs of this kind (case, condition, tune_seed, noise, slip, starts, mismatch, grip)")
     ap.add_argument("--render-only", action="store_true", help="render from the cache without running")
     args = ap.parse_args(argv)
     fmu_dir = args.fmu_dir
@@ -296,14 +311,21 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         ensure_fmus(DEFAULT_OUT)
         fmu_dir = DEFAULT_OUT
     if not (args.no_tuning or args.render_only):
-        run_tuning(list(br.TUNING.values()), args.runs, fmu_dir)
+        run_tuning(list(br.TUNING.values()) + [c[2] for c in baselines_grip.CONTROLLERS], args.runs, fmu_dir)
     args.out.mkdir(parents=True, exist_ok=True)
     cache = args.out / "rows.json"
     if args.render_only:
         rows = json.loads(cache.read_text()) if cache.is_file() else []
+        grip_cache = args.out / "grip-rows.json"
+        rows += json.loads(grip_cache.read_text()) if grip_cache.is_file() else []
     else:
         only = None if not args.only else (lambda key: key.split("|")[0] in args.only)
         rows = br.run_all(fmu_dir, max(1, args.jobs), cache, only)
+        grip_cache = args.out / "grip-rows.json"
+        if only is None or "grip" in args.only:
+            grip = baselines_grip.run_rows(grip_best(args.runs), fmu_dir)
+            grip_cache.write_text(json.dumps(grip, indent=1) + "\n")
+        rows += json.loads(grip_cache.read_text()) if grip_cache.is_file() else []
     from cosim.record.safe_io import write_atomic
     write_atomic(args.doc, render(rows, args.runs))
     paths = figs.draw_all(rows, args.images)

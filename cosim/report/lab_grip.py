@@ -31,14 +31,16 @@ TARGETS = {
 STEP = 1e-3
 
 
-def job(name: str, label: str, controller: str, fmu_dir: Path) -> Dict:
-    """One run's row: the run's metrics and the grip figures."""
+def job(name: str, label: str, controller: str, fmu_dir: Path, gains: Optional[Dict] = None) -> Dict:
+    """One run's row: the run's metrics and the grip figures; ``gains`` over the controller's table."""
     import numpy as np
     from cosim.engine.metrics import true_error
     from cosim.engine.reference import sampler
     from cosim.engine.runner import run_one
     from controller.common import ControllerParams
     sc = scn.load(name)
+    if gains:
+        sc.per_controller[controller] = {**sc.per_controller.get(controller, {}), **gains}
     res = run_one(sc, controller, step=STEP, stop_time=sc.stop_time, fmu_dir=Path(fmu_dir), out_dir=None,
                   keep_arrays=True)
     row = res.as_json()
