@@ -34,7 +34,7 @@ DEFAULT_OUT = ROOT / "build" / "compiled"
 # interpreted.
 COMPILED = ("plant.robot", "plant.disturbances", "plant.body", "plant.actuators", "plant.sensors", "plant.outputs",
             "plant.tyre", "plant.tyre_body", "plant.tyre_plant", "plant.wmr",
-            "controller.common", "controller.reference",
+            "controller.common", "controller.reference", "controller.traction",
             "controller.estimator", "controller.asmc", "controller.asmc_lab", "controller.kanayama",
             "controller.dosm", "controller.ctpid")
 
