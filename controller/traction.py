@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Any, Tuple
 
 from plant.params import Params, interpreted, param
 from plant.robot import coriolis_gain, mass_matrix
@@ -81,13 +81,13 @@ class SurfaceParams(TractionParams):
                                   "for when the error is large; 0 = no limit", lo=0.0)
 
 
-def wheel_load(p) -> float:
+def wheel_load(p: Any) -> float:
     """Normal force on each driven wheel (N): ``wheel_load`` g, or half the nominal weight."""
     n = float(getattr(p, "wheel_load", 0.0))
     return (n if n > 0.0 else 0.5 * (p.m_G + 2.0 * p.m_w)) * GRAVITY
 
 
-def grip_torque(p) -> float:
+def grip_torque(p: Any) -> float:
     """The torque per wheel (N.m) at which both wheels, pushing alike from rest, reach mu N.
 
     With omega = 0, (m11 + m12) phi_ddot = tau and F = (tau - I_w phi_ddot) / r, so
@@ -97,7 +97,7 @@ def grip_torque(p) -> float:
     return p.r * p.grip_mu * wheel_load(p) / (1.0 - p.I_w / (m11 + m12))
 
 
-def accel_limits(p, tau_max: float) -> Tuple[float, float]:
+def accel_limits(p: Any, tau_max: float) -> Tuple[float, float]:
     """(a_motors, a_grip) in m/s2: the forward acceleration of M the motors (tau_max per
     wheel; 0 = unlimited, inf) and the tyres (grip_use mu N each) give, both wheels alike.
 
@@ -110,13 +110,13 @@ def accel_limits(p, tau_max: float) -> Tuple[float, float]:
     return a_motors, a_grip
 
 
-def ground_speeds(p, v: float, omega: float) -> Pair:
+def ground_speeds(p: Any, v: float, omega: float) -> Pair:
     """Ground speed of the right and left contact points (m/s): v + b omega, v - b omega
     (R is the wheel at -b along the robot's y axis, so a left turn, omega > 0, speeds it up)."""
     return v + p.b * omega, v - p.b * omega
 
 
-def spinning(p, phi_dot: Pair, vc: Pair) -> Flags:
+def spinning(p: Any, phi_dot: Pair, vc: Pair) -> Flags:
     """Whether each wheel (R, L) spins or is locked: its slip speed r phi_dot - v_c beyond
     both spin_speed and spin_slip |v_c|."""
     sR = p.r * phi_dot[0] - vc[0]
@@ -128,7 +128,7 @@ def spinning(p, phi_dot: Pair, vc: Pair) -> Flags:
 class GripLimit:
     """The torque pair scaled so that no tyre is asked more than grip_use mu N (rolling model)."""
 
-    def __init__(self, p):
+    def __init__(self, p: Any) -> None:
         m11, m12 = mass_matrix(p)
         det = m11 * m11 - m12 * m12
         self.i11: float = m11 / det         # M^-1 = [[i11, i12], [i12, i11]]
@@ -178,7 +178,7 @@ def _scale(a: float, c: float, bound: float) -> float:
 class SurfaceLimit:
     """The error x1 of P (m, world frame) the sliding surface sees, limited to e_max."""
 
-    def __init__(self, p):
+    def __init__(self, p: Any) -> None:
         self.e_max: float = p.catch_up_speed * p.k2 / p.k1
 
     def limit(self, x1: Pair) -> Pair:
@@ -192,7 +192,7 @@ class SurfaceLimit:
 class SpinGuard:
     """Spin detection on the wheel speeds against the ground speeds, and recovery."""
 
-    def __init__(self, p):
+    def __init__(self, p: Any) -> None:
         self.p = p
         self.r: float = p.r
         self.b: float = p.b
@@ -228,11 +228,11 @@ class TractionControl:
     """Grip limit and spin guard on a wheel-torque pair, with the velocity sensors' ground speed:
     the traction control a user adds to a baseline's wheel loops."""
 
-    def __init__(self, p):
+    def __init__(self, p: Any) -> None:
         self.grip = GripLimit(p)
         self.guard = SpinGuard(p)
 
-    def shape(self, tau: Pair, m) -> Pair:
+    def shape(self, tau: Pair, m: Any) -> Pair:
         """tau (N.m) for the measurement m (controller.common.Measurement)."""
         v = math.cos(m.theta) * m.x_dot + math.sin(m.theta) * m.y_dot
         w = m.theta_dot
@@ -243,10 +243,10 @@ class TractionControl:
 class NoTraction:
     """The part when grip_mu = 0: the torque as it is."""
 
-    def shape(self, tau: Pair, m) -> Pair:
+    def shape(self, tau: Pair, m: Any) -> Pair:
         return tau
 
 
-def traction_control(p):
+def traction_control(p: Any) -> Any:
     """The torque-shaping part of a baseline: TractionControl when grip_mu > 0, else NoTraction."""
     return TractionControl(p) if p.grip_mu > 0.0 else NoTraction()
