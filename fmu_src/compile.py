@@ -33,8 +33,9 @@ DEFAULT_OUT = ROOT / "build" / "compiled"
 # module added to controller/ goes here).  plant/params.py, the registry and the paths stay
 # interpreted.
 COMPILED = ("plant.robot", "plant.sensors", "plant.wmr", "controller.common", "controller.reference",
-            "controller.estimator", "controller.asmc", "controller.asmc_lab", "controller.kanayama",
-            "controller.dosm", "controller.ctpid")
+            "controller.estimator", "controller.asmc_params", "controller.asmc_model", "controller.asmc_state",
+            "controller.asmc_observer", "controller.asmc_torque", "controller.asmc_kalman", "controller.asmc",
+            "controller.asmc_lab", "controller.kanayama", "controller.dosm", "controller.ctpid")
 
 _SETUP = """
 import sys
