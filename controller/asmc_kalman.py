@@ -35,7 +35,8 @@ class Kalman(PointSource):
         return {"est": self.est.get_state()}
 
     def set_state(self, st: dict) -> None:
-        self.est.set_state(st["est"])
+        if "est" in st:
+            self.est.set_state(st["est"])
 
     def reading(self, m: Measurement, c: float, s: float, hm: Quad, hinv: Quad) -> Optional[Pair]:
         """The accelerometer's disturbance reading a_meas - (model of a_P without it), m/s2."""

@@ -104,7 +104,7 @@ class DerivativeFilter(PointSource):
         return {"filt": list(self.filt)}
 
     def set_state(self, st: dict) -> None:
-        f0, f1, f2, f3, f4, f5 = (float(v) for v in st["filt"])
+        f0, f1, f2, f3, f4, f5 = (float(v) for v in st.get("filt", (0.0,) * 6))
         self.filt = (f0, f1, f2, f3, f4, f5)
 
     def advance_filter(self, px: float, py: float, h: float, first: bool) -> None:
@@ -199,7 +199,7 @@ class PoseFilter(Wrapped):
 
     def set_state(self, st: dict) -> None:
         self.inner.set_state(st)
-        self.pose_f = quad(st["pose_f"])
+        self.pose_f = quad(st.get("pose_f", (0.0,) * 4))   # a state saved before the pose filter: zero
 
     def filter_pose(self, pP: Pair, vP: Pair, h: float, first: bool) -> Pair:
         """Position of P (m): predicted with the mean velocity, corrected toward the measurement."""
@@ -245,7 +245,7 @@ class Eso(Wrapped):
 
     def set_state(self, st: dict) -> None:
         self.inner.set_state(st)
-        self.eso = quad(st["eso"])
+        self.eso = quad(st.get("eso", (0.0,) * 4))   # a state saved before the ESO: zero
 
     def gains(self, h: float) -> Pair:
         """(L1, L2) of the discrete ESO with both poles at z = exp(-eso_bw h)."""

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from controller.asmc import Asmc, AsmcParams, implicit_tau2
+from controller.asmc_state import Eso
 from controller.common import MEAS_NAMES, Measurement
 from controller.reference import BUILTIN, CIRCLE
 from cosim import scenarios
@@ -40,13 +41,21 @@ def metrics(ctrl, tc, stop=20.0, plant=None, kind="asmc"):
     return metrics_of(a, CIRCLE, 1e-3, pl), a
 
 
+def measured(law):
+    """(x2, D2) as measured: the ESO's inputs, or else what the law used."""
+    src = law.source
+    return (src.x2_meas, src.d2_meas) if isinstance(src, Eso) else (law.x2_used, law.d2_hat)
+
+
 class _Snap:
     """What a test reads of the law after one sample (the law object itself moves on)."""
 
     def __init__(self, law):
-        self.d2_hat, self.d2_meas, self.x2_used, self.x2_meas = law.d2_hat, law.d2_meas, law.x2_used, law.x2_meas
-        self.tau1, self.tau2, self.eso = law.tau1, law.tau2, law.eso
-        self._h, self._solve_m = law._h, law._solve_m
+        self.d2_hat, self.x2_used = law.d2_hat, law.x2_used
+        self.x2_meas, self.d2_meas = measured(law)
+        self.tau1, self.tau2 = law.tau1, law.tau2
+        self.eso = law.source.eso if isinstance(law.source, Eso) else None
+        self.model = law.model
 
 
 def law_in_loop(ctrl, n, tc=0.005, plant=None, meas_hook=None):
@@ -111,29 +120,29 @@ def test_observer_ramp_halves_the_error_of_the_held_observer():
 
 @pytest.mark.parametrize("bw,h", [(20.0, 0.005), (100.0, 0.001), (60.0, 0.01)])
 def test_eso_error_decays_at_its_designed_rate(bw, h):
-    law = Asmc(AsmcParams(accel_source=1, eso_bw=bw))
+    eso = Asmc(AsmcParams(accel_source=1, eso_bw=bw)).source
     # the error map of one correct + predict cycle on x2_dot = D2 (constant), probed linearly
     d2 = (1.3, -0.4)
     cols = []
     for e0 in ((1e-3, 0.0), (0.0, 1e-3)):
         x2 = 0.0
-        law.eso = (x2 - e0[0], 0.0, d2[0] - e0[1], 0.0)   # errors: x2 - x2hat, D2 - D2hat
-        law._eso_correct((x2, 0.0), h)
-        law._eso_predict(h, (0.0, 0.0))
+        eso.eso = (x2 - e0[0], 0.0, d2[0] - e0[1], 0.0)   # errors: x2 - x2hat, D2 - D2hat
+        eso.correct((x2, 0.0), h)
+        eso.predict(h, (0.0, 0.0))
         x2n = x2 + h * d2[0]
-        cols.append(((x2n - law.eso[0]) / 1e-3, (d2[0] - law.eso[2]) / 1e-3))
+        cols.append(((x2n - eso.eso[0]) / 1e-3, (d2[0] - eso.eso[2]) / 1e-3))
     A = np.array(cols).T
     z = math.exp(-bw * h)
     assert np.trace(A) == pytest.approx(2 * z, rel=1e-9)
     assert np.linalg.det(A) == pytest.approx(z * z, rel=1e-9)
     # and on a long run the D2 estimate converges like k z^k
-    law.eso = (0.0, 0.0, 0.0, 0.0)
+    eso.eso = (0.0, 0.0, 0.0, 0.0)
     x2 = 0.0
     for k in range(1, 200):
-        law._eso_correct((x2, 0.0), h)
-        law._eso_predict(h, (0.0, 0.0))
+        eso.correct((x2, 0.0), h)
+        eso.predict(h, (0.0, 0.0))
         x2 += h * d2[0]
-    assert abs(law.eso[2] - d2[0]) <= 1e-9 + 5 * 200 * z ** 199 * abs(d2[0])
+    assert abs(eso.eso[2] - d2[0]) <= 1e-9 + 5 * 200 * z ** 199 * abs(d2[0])
 
 
 def test_eso_estimate_equals_the_measured_disturbance():
@@ -195,16 +204,14 @@ def test_rigid_body_terms_leave_no_disturbance_without_slip():
 # --- pose filter --------------------------------------------------------------------------
 
 def test_pose_filter_has_no_lag_at_constant_velocity_and_reduces_noise():
-    law = Asmc(AsmcParams(t_pose_filter=0.1))
+    pose = Asmc(AsmcParams(t_pose_filter=0.1)).source
     h, v = 0.005, (1.2, -0.7)
     rng = random.Random(5)
-    law.started = False
     est = []
     for k in range(2000):
         true = (3.0 + v[0] * k * h, -1.0 + v[1] * k * h)
         meas = (true[0] + rng.gauss(0, 0.002), true[1] + rng.gauss(0, 0.002))
-        out = law._filter_pose(meas, v, h)
-        law.started = True
+        out = pose.filter_pose(meas, v, h, k == 0)
         est.append((out[0] - true[0], out[1] - true[1]))
     e = np.array(est[500:])
     assert abs(e.mean(axis=0)).max() < 3e-4          # no lag (a wrong sign lags by v h / kf)
@@ -238,8 +245,8 @@ def test_anti_windup_tau2_is_what_the_limited_torque_achieves():
     for m, tau, law in steps:
         if max(abs(tau[0]), abs(tau[1])) >= 8.0:
             n_sat += 1
-            hm = law._h(m.theta)
-            e = law._solve_m(tau)
+            hm = law.model.h(math.cos(m.theta), math.sin(m.theta))
+            e = law.model.solve_m(tau)
             Et = (hm[0] * e[0] + hm[1] * e[1], hm[2] * e[0] + hm[3] * e[1])
             for i in (0, 1):
                 assert law.tau2[i] == pytest.approx(Et[i] - law.tau1[i], abs=1e-9)
@@ -303,7 +310,8 @@ def test_a_state_saved_without_the_eso_and_pose_filter_restores_them_at_zero():
     assert st["eso"] != [0.0] * 4 and st["pose_f"] != [0.0] * 4
     old = {k: v for k, v in st.items() if k not in ("eso", "pose_f")}
     law.set_state(old)
-    assert law.eso == (0.0, 0.0, 0.0, 0.0) and law.pose_f == (0.0, 0.0, 0.0, 0.0)
+    eso = law.source
+    assert eso.eso == (0.0, 0.0, 0.0, 0.0) and eso.inner.inner.pose_f == (0.0, 0.0, 0.0, 0.0)
     assert law.xi1 == tuple(st["xi1"]) and law.tau == tuple(st["tau"])
 
 
@@ -318,13 +326,12 @@ def test_slew_magnitude_by_hand():
 
 @pytest.mark.parametrize("deriv_source", [0, 1])
 def test_options_that_never_act_give_the_papers_law_on_either_derivative_source(deriv_source):
-    """The variant path (_step_variant) with options that cannot act here (a slew limit of
-    1e6 N.m/s: 5e3 N.m per 5 ms, anti-windup without a torque limit) is the paper's law
-    (step) of docs/paper-notes.md items 9-16: the same torques, sliding variables, observer
-    and tau2 over 8 samples of a moving robot, from the velocity/acceleration sensors
+    """The law with the parts of options that cannot act here (a slew limit of 1e6 N.m/s:
+    5e3 N.m per 5 ms, anti-windup without a torque limit) is the paper's law of
+    docs/paper-notes.md items 9-16: the same torques, sliding variables, observer and tau2
+    over 8 samples of a moving robot, from the velocity/acceleration sensors
     (deriv_source = 0) or from the pose through the derivative filter and the odometry's
-    yaw rate (deriv_source = 1).  Tolerance: rounding (the two paths order a few sums
-    differently)."""
+    yaw rate (deriv_source = 1).  Bit for bit: one step, only the parts differ."""
     g = dict(deriv_source=deriv_source, d=0.12, lam=4.0, k1=7.0, k2=13.0, a1=150.0, a2=3000.0, b_obs=0.7)
     paper, variant = Asmc(AsmcParams(**g)), Asmc(AsmcParams(**g, tau_rate_max=1e6, anti_windup=1))
     assert paper.paper and not variant.paper
@@ -336,15 +343,12 @@ def test_options_that_never_act_give_the_papers_law_on_either_derivative_source(
         m = Measurement(4.6 + 0.2 * t, 1.2 - 0.1 * t * t, th, 0.2, -0.2 * t, 0.3, 0.01, -0.2, 0.05,
                         9.0 + t, 8.0 - t)
         ta, tb = paper.step(t, h, m, BUILTIN[CIRCLE](t)), variant.step(t, h, m, BUILTIN[CIRCLE](t))
-        assert tb == pytest.approx(ta, rel=1e-12, abs=1e-12)
+        assert tb == ta
         assert max(abs(ta[0]), abs(ta[1])) < 5e3                     # the slew limit never acts
-        for name in ("s_1", "s_2", "xi2_1", "tau2_2"):
-            assert variant.diag[name] == pytest.approx(paper.diag[name], rel=1e-12, abs=1e-12)
-        assert variant.xi1 == pytest.approx(paper.xi1, rel=1e-12) and variant.tau2 == pytest.approx(paper.tau2)
-        assert variant.filt == pytest.approx(paper.filt, rel=1e-12, abs=1e-12)
+        assert variant.diag == paper.diag and variant.get_state() == paper.get_state()
 
 
-# --- the acceleration-free variant term by term (Asmc._step_variant, accel_source = 1) -----------
+# --- the acceleration-free variant term by term (Asmc.step with the ESO, accel_source = 1) -------
 #
 # Expected values from the equations (docs/paper-notes.md "Beyond the paper"), with numpy and
 # tests/hand_models.py, never the law's helpers:
@@ -419,7 +423,7 @@ def test_eso_variant_by_hand_with_slew_limit_and_observer_ramp(x2_source):
     tau = law.step(VT, VH, VM, BUILTIN[CIRCLE](VT))
     assert np.array(law.d2_hat) == pytest.approx(e["D2"], rel=1e-12)
     assert np.array(law.x2_used) == pytest.approx(e["x2"], rel=1e-12)
-    assert np.array(law.x2_meas) == pytest.approx(e["x2_meas"], rel=1e-12)
+    assert np.array(law.source.x2_meas) == pytest.approx(e["x2_meas"], rel=1e-12)
     assert np.array([law.diag["s_1"], law.diag["s_2"]]) == pytest.approx(e["s"], rel=1e-9)
     assert np.array(law.tau1) == pytest.approx(e["tau1"], rel=1e-9)
     assert np.array(tau) == pytest.approx(e["tau"], rel=1e-12)
@@ -427,7 +431,7 @@ def test_eso_variant_by_hand_with_slew_limit_and_observer_ramp(x2_source):
     assert np.array(law.tau2) == pytest.approx(e["t2_next"], rel=1e-12)
     assert np.array(law.xi1) == pytest.approx(e["xi1"], rel=1e-12)
     assert np.array(law.xi2) == pytest.approx(e["xi2"], rel=1e-12)
-    assert np.array(law.eso) == pytest.approx(e["eso"], rel=1e-12)
+    assert np.array(law.source.eso) == pytest.approx(e["eso"], rel=1e-12)
     # the accelerometer is not read: another acceleration gives the same torque
     other = _variant_law(o)
     assert other.step(VT, VH, VM._replace(x_ddot=5.0, y_ddot=-4.0, theta_ddot=3.0), BUILTIN[CIRCLE](VT)) == tau
@@ -449,7 +453,7 @@ def test_eso_variant_first_sample_starts_the_eso_at_x2_with_no_disturbance_and_x
     assert law.d2_hat == (0.0, 0.0)
     assert (law.diag["xi2_1"], law.diag["xi2_2"]) == (0.0, 0.0)
     assert np.array(tau) == pytest.approx(e["tau"], rel=1e-12)
-    assert np.array(law.eso) == pytest.approx(e["eso"], rel=1e-12)
+    assert np.array(law.source.eso) == pytest.approx(e["eso"], rel=1e-12)
 
 
 def test_pose_filter_predicts_with_the_mean_velocity_and_corrects_toward_the_measurement():

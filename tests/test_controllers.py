@@ -92,8 +92,9 @@ def test_torque_bounded_and_lipschitz_near_zero_error(law_cls, fn, t):
 @pytest.mark.parametrize("theta", np.linspace(-math.pi, math.pi, 13))
 def test_offset_point_input_matrix_is_never_singular(theta):
     law = Asmc()
-    H = np.array(law._h(theta)).reshape(2, 2)
-    Hinv = np.array(law._h_inverse(theta)).reshape(2, 2)
+    c, s = math.cos(theta), math.sin(theta)
+    H = np.array(law.model.h(c, s)).reshape(2, 2)
+    Hinv = np.array(law.model.h_inverse(c, s)).reshape(2, 2)
     d = law.p.d
     assert np.linalg.det(H) == pytest.approx(-d * R ** 2 / (2 * B), rel=1e-12)  # constant, rounding
     assert H @ Hinv == pytest.approx(np.eye(2), abs=1e-12)  # closed-form inverse, rounding only
@@ -108,7 +109,7 @@ def test_offset_point_input_matrix_matches_kinematics(theta):
     v = R * (wR + wL) / 2
     om = R * (wR - wL) / (2 * B)
     pdot = (v * math.cos(theta) - d * om * math.sin(theta), v * math.sin(theta) + d * om * math.cos(theta))
-    H = np.array(law._h(theta)).reshape(2, 2)
+    H = np.array(law.model.h(math.cos(theta), math.sin(theta))).reshape(2, 2)
     assert -H @ np.array([wR, wL]) == pytest.approx(pdot, abs=1e-12)  # same kinematics, rounding
 
 
@@ -123,7 +124,7 @@ def test_observer_estimate_converges_to_constant_D1_at_designed_rate(D1):
     law.xi1, law.xi2 = x1, (0.0, 0.0)
     ed0 = np.array(D1)
     for k in range(1, 101):
-        law._advance(h, x1, x2, (0.0, 0.0))
+        law.xi1, law.xi2 = law.d1.advance(h, law.xi1, law.xi2, x1, (0.0, 0.0), x2, (0.0, 0.0))
         t = k * h
         ed = ed0 - np.array(law.xi2)
         # linearised error dynamics, e1(0) = 0: e_d(t) = e_d(0) (1 + 100 t) exp(-100 t).
@@ -142,7 +143,7 @@ def test_observer_rate_follows_its_gains():
     law = Asmc(AsmcParams(a1=20.0, a2=100.0))
     law.xi1, law.xi2 = (0.0, 0.0), (0.0, 0.0)
     for _ in range(100):
-        law._advance(1e-3, (0.0, 0.0), (-0.5, 0.0), (0.0, 0.0))
+        law.xi1, law.xi2 = law.d1.advance(1e-3, law.xi1, law.xi2, (0.0, 0.0), (0.0, 0.0), (-0.5, 0.0), (0.0, 0.0))
     # e_d(0.1)/e_d(0) = (1 + 10*0.1) exp(-1) = 0.736
     assert (0.5 - law.xi2[0]) / 0.5 == pytest.approx(2 * math.exp(-1), rel=1e-2)  # RK4 at a1 h=0.02
 
@@ -164,7 +165,7 @@ def simulate_reaching(params: AsmcParams, h: float, T: float):
         s = (law.tau2[0] + d[0], law.tau2[1] + d[1])  # eq (24): s = tau2 + D2
         ts.append(t)
         ss.append(s)
-        law._advance(h, (0.0, 0.0), (0.0, 0.0), s)  # (22) exactly over h with sgn(s) held
+        law.tau2 = law.switching.tau2(h, s, s, law.tau2)[1]  # (22) exactly over h with sgn(s) held
     return np.array(ts), np.array(ss)
 
 
@@ -206,7 +207,7 @@ def test_tau2_update_and_mean_are_the_exact_solution_of_22():
     law = Asmc(p)
     law.tau2 = (1.5, -0.7)
     sv = (2.0, -3.0)
-    mean = law._tau2_mean(h, sv)
+    mean, _ = law.switching.tau2(h, sv, sv, law.tau2)
     # fine closed-form samples of tau2(t) = -K/alpha sgn + (tau2_0 + K/alpha sgn) e^{-alpha t}
     ts = np.linspace(0.0, h, 20001)
     for i, t20 in enumerate((1.5, -0.7)):
@@ -215,7 +216,7 @@ def test_tau2_update_and_mean_are_the_exact_solution_of_22():
         assert mean[i] == pytest.approx(np.trapezoid(traj, ts) / h, abs=1e-9)  # trapezoid h^2 error
         law2 = Asmc(p)
         law2.tau2 = (1.5, -0.7)
-        law2._advance(h, (0.0, 0.0), (0.0, 0.0), sv)
+        law2.tau2 = law2.switching.tau2(h, sv, sv, law2.tau2)[1]
         assert law2.tau2[i] == pytest.approx(traj[-1], abs=1e-12)  # exact exponential, rounding
 
 
@@ -223,13 +224,12 @@ def test_tau2_update_and_mean_are_the_exact_solution_of_22():
 
 def test_derivative_filter_is_exact_for_a_held_input():
     p = AsmcParams(deriv_source=DERIV_FILTER, t_filter=0.005)
-    law = Asmc(p)
-    law.started = True
-    law.filt = (0.0,) * 6
+    filt = Asmc(p).source
+    filt.filt = (0.0,) * 6
     wf, h = 1.0 / p.t_filter, 1e-3
     u = (1.0, -2.0)
     for k in range(1, 31):
-        law._advance_filter(u[0], u[1], h)
+        filt.advance_filter(u[0], u[1], h, False)
         t = k * h
         e = math.exp(-wf * t)
         for i in range(2):
@@ -237,9 +237,9 @@ def test_derivative_filter_is_exact_for_a_held_input():
             y = u[i] * (1 - (1 + wf * t) * e)
             v = u[i] * wf * wf * t * e
             a = wf * wf * (u[i] - y) - 2 * wf * v
-            assert law.filt[i] == pytest.approx(y, abs=1e-12)  # closed form, rounding only
-            assert law.filt[2 + i] == pytest.approx(v, abs=1e-9)  # rounding of wf^2 = 4e4 terms
-            assert law.filt[4 + i] == pytest.approx(a, abs=1e-6)  # rounding of wf^2 * (u - y)
+            assert filt.filt[i] == pytest.approx(y, abs=1e-12)  # closed form, rounding only
+            assert filt.filt[2 + i] == pytest.approx(v, abs=1e-9)  # rounding of wf^2 = 4e4 terms
+            assert filt.filt[4 + i] == pytest.approx(a, abs=1e-6)  # rounding of wf^2 * (u - y)
 
 
 # --- DOSM: kinematic Lyapunov function decreases under perfect velocity tracking ------------

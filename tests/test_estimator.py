@@ -157,8 +157,8 @@ def test_with_perfect_sensors_and_no_disturbance_the_loop_estimates_the_truth():
             th = y[OUTPUT_NAMES.index("theta_true")]
             px = y[OUTPUT_NAMES.index("x_true")] + d * math.cos(th)
             py = y[OUTPUT_NAMES.index("y_true")] + d * math.sin(th)
-            worst_p = max(worst_p, math.hypot(law.est.position[0] - px, law.est.position[1] - py))
-            worst_d = max(worst_d, math.hypot(*law.est.disturbance))
+            worst_p = max(worst_p, math.hypot(law.source.est.position[0] - px, law.source.est.position[1] - py))
+            worst_d = max(worst_d, math.hypot(*law.source.est.disturbance))
     assert worst_p < 1e-4
     assert worst_d < 0.05
 
@@ -194,7 +194,7 @@ def test_the_controllers_torque_model_follows_the_plants_applied_torque():
             pl.step(t + j * 1e-3, 1e-3, tau[0], tau[1])
         ya = pl.outputs()
         applied = (ya[OUTPUT_NAMES.index("tau_applied_R")], ya[OUTPUT_NAMES.index("tau_applied_L")])
-        worst = max(worst, abs(applied[0] - law.est.tau_a[0]), abs(applied[1] - law.est.tau_a[1]))
+        worst = max(worst, abs(applied[0] - law.source.est.tau_a[0]), abs(applied[1] - law.source.est.tau_a[1]))
     assert saturated > 0                    # the limit was met, and modelled
     assert worst < 1e-5
 
@@ -214,7 +214,7 @@ def test_state_restore_mid_run_continues_bit_for_bit():
             t = k * H
             y = pl.outputs()
             tau = law.step(t, H, Measurement(*[y[i] for i in _IDX]), ref(t))
-            out.append((tau, law.est.disturbance))
+            out.append((tau, law.source.est.disturbance))
             for j in range(5):
                 pl.step(t + j * 1e-3, 1e-3, tau[0], tau[1])
         return out
@@ -321,8 +321,8 @@ def test_the_laws_filter_corrects_after_its_first_sample_and_reads_the_accelerom
         laws[acc] = law
     r_pos = noise_variances(laws[1].p)[0]
     for law in laws.values():
-        assert law.est.P[0][0] < 0.6 * r_pos and law.est.P[1][0] < 0.6 * r_pos
-    assert laws[0].est.P[0][8] > 2.0 * laws[1].est.P[0][8]
+        assert law.source.est.P[0][0] < 0.6 * r_pos and law.source.est.P[1][0] < 0.6 * r_pos
+    assert laws[0].source.est.P[0][8] > 2.0 * laws[1].source.est.P[0][8]
 
 
 def test_the_filter_starts_at_the_first_sample_and_reads_no_disturbance_on_the_nominal_plant():
@@ -344,13 +344,13 @@ def test_the_filter_starts_at_the_first_sample_and_reads_no_disturbance_on_the_n
             pm = (m.x + d * c, m.y + d * s)
             vm = (m.x_dot - d * s * m.theta_dot, m.y_dot + d * c * m.theta_dot)
             # started at (pm, vm), predicted over H: within H^2/2 |u| of pm + H vm
-            assert law.est.position == pytest.approx((pm[0] + H * vm[0], pm[1] + H * vm[1]), abs=1e-3)
-            assert law.est.P[0][0] >= r_pos and law.est.P[1][0] >= r_pos
+            assert law.source.est.position == pytest.approx((pm[0] + H * vm[0], pm[1] + H * vm[1]), abs=1e-3)
+            assert law.source.est.P[0][0] >= r_pos and law.source.est.P[1][0] >= r_pos
         assert abs(m.theta_ddot) > 0.1 and abs(m.theta_dot) > 0.1   # the accelerometer's rotation terms act
         pl.step(k * H, H, *tau)
     # 1e-3: the model reads the estimated velocity of P, one prediction old; a sign slip in
     # the accelerometer's 2 d theta_ddot terms gives 2e-2
-    assert law.est.disturbance == pytest.approx((0.0, 0.0), abs=3e-3)
+    assert law.source.est.disturbance == pytest.approx((0.0, 0.0), abs=3e-3)
 
 
 def test_with_the_rigid_body_terms_the_nominal_plant_leaves_no_d2():
@@ -376,21 +376,21 @@ def test_with_the_rigid_body_terms_d2_is_minus_the_filters_disturbance():
     for k in range(40):
         y = pl.outputs()
         tau = law.step(k * H, H, Measurement(*[y[i] for i in _IDX]), BUILTIN[CIRCLE](k * H))
-        D = law.est.disturbance          # the predict after the law leaves D as it was
+        D = law.source.est.disturbance          # the predict after the law leaves D as it was
         assert law.d2_hat == pytest.approx((-D[0], -D[1]), rel=1e-9, abs=1e-12)
         for j in range(5):
             pl.step(k * H + j * 1e-3, 1e-3, *tau)
     assert min(abs(D[0]), abs(D[1]), abs(D[0] - D[1])) > 0.05      # found, and not the same on both axes
 
 
-# --- the law on the estimates, term by term (Asmc._step_estimated) ------------------------------
+# --- the law on the estimates, term by term (Asmc.step with the Kalman source) ------------------
 #
 # Every expected value below is computed from the equations, written out with numpy in
 # _hand_estimated (the robot's matrices and the circle from tests/hand_models.py), never
 # by the law's helpers.  The filter is started at the measured P (position and velocity)
 # with est_acc = 0, so its correction moves nothing (innovation 0) and its state is the
 # one given: P = p_m, v_P = v_m, D = EST_D.  Per docs/estimator.md and the docstring of
-# Asmc._step_estimated:
+# Asmc.step with the Kalman source (controller/asmc_kalman.py):
 #
 #   x1 = z_P - p_P, x1_dot = z_P_dot - v_P, x2 = x1_dot + lambda x1                   (8)
 #   a_P(tau) = J M^-1 (tau - B phi_dot) + omega dJ/dtheta phi_dot, phi_dot = J^-1 v_P  (3), item 9
@@ -418,7 +418,7 @@ EST_XI = dict(xi1=(0.035, 0.08), xi2=(-0.1, -0.3), tau2=(1.2, -0.8))
 
 
 def _hand_estimated(o, xi1, xi2, tau2, tau_prev, h=EH, t=ET, m=EM):
-    """Everything Asmc._step_estimated computes at one sample, by hand (the header above)."""
+    """Everything Asmc.step computes at one sample on the estimator, by hand (the header above)."""
     g = {**EG, **o}
     d, lam, k1, k2 = g["d"], g["lam"], g["k1"], g["k2"]
     th, w = m.theta, m.theta_dot
@@ -497,16 +497,16 @@ def _check_step(o, tau_prev=(0.0, 0.0), state=EST_XI):
     e = _hand_estimated(o, tau_prev=tau_prev, **state)
     tau = law.step(ET, EH, EM, circle_ref(ET))
     # tolerances: rounding of terms of 1e1..1e3 (m/s2, N.m)
-    assert np.array(law.x2_meas) == pytest.approx(e["x2"], rel=1e-12, abs=1e-12)
+    assert np.array(law.x2_used) == pytest.approx(e["x2"], rel=1e-12, abs=1e-12)
     assert np.array(law.d2_hat) == pytest.approx(e["D2"], rel=1e-9, abs=1e-9)
     assert np.array([law.diag["s_1"], law.diag["s_2"]]) == pytest.approx(e["s"], rel=1e-9, abs=1e-9)
     assert np.array([law.diag["xi2_1"], law.diag["xi2_2"]]) == pytest.approx(e["xi2"], rel=1e-12, abs=1e-12)
     assert np.array(law.tau1) == pytest.approx(e["tau1"], rel=1e-9, abs=1e-9)
     assert np.array(tau) == pytest.approx(e["tau"], rel=1e-9, abs=1e-9)
     assert np.array(law.tau2) == pytest.approx(e["t2_next"], rel=1e-9, abs=1e-9)
-    assert np.array(law.est.tau_a) == pytest.approx(e["tau_a_next"], rel=1e-12, abs=1e-12)
-    assert np.array(law.est.position) == pytest.approx(e["est_p"], rel=1e-12, abs=1e-12)
-    assert np.array(law.est.velocity) == pytest.approx(e["est_v"], rel=1e-12, abs=1e-12)
+    assert np.array(law.source.est.tau_a) == pytest.approx(e["tau_a_next"], rel=1e-12, abs=1e-12)
+    assert np.array(law.source.est.position) == pytest.approx(e["est_p"], rel=1e-12, abs=1e-12)
+    assert np.array(law.source.est.velocity) == pytest.approx(e["est_v"], rel=1e-12, abs=1e-12)
     return law, e, tau
 
 

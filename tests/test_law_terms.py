@@ -238,7 +238,7 @@ def test_filtered_derivatives_and_odometry_yaw_rate_with_deriv_source_1():
     st["filt"] = [px - 0.01, py + 0.02, 0.4, -0.3, 0.2, 0.1]
     law.set_state(st)
     tau = law.step(T_S, H, MEAS, circle(T_S))
-    vel, acc = law.filt[2:4], law.filt[4:6]
+    vel, acc = law.source.filt[2:4], law.source.filt[4:6]
     assert abs(vel[0] - 0.4) > 1e-3  # the filter was advanced before use
     om = R * (MEAS.phi_dot_R - MEAS.phi_dot_L) / (2 * B_HALF)
     e = expected_asmc(GAINS, MEAS, T_S, **STATE, omega=om, vel=vel, acc=acc)
@@ -252,7 +252,7 @@ def test_first_sample_with_the_filter_starts_it_at_P_at_rest():
     law.step(T_S, H, MEAS, circle(T_S))
     d = GAINS["d"]
     want = (MEAS.x + d * math.cos(MEAS.theta), MEAS.y + d * math.sin(MEAS.theta), 0.0, 0.0, 0.0, 0.0)
-    assert law.filt == pytest.approx(want, abs=1e-15)
+    assert law.source.filt == pytest.approx(want, abs=1e-15)
 
 
 def test_state_round_trip_continues_identically():

@@ -268,19 +268,27 @@ def test_law_reset_state(cls, names):
     assert law.diag == dict.fromkeys(names, 0.0) and all(type(v) is float for v in law.diag.values())
     if cls is Asmc:
         assert (law.started, law.xi1, law.xi2, law.tau2) == (False, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
-        assert law.filt == (0.0,) * 6
-        # the ESO and pose filter of the variants too: a reset law saves an all-zero state
-        assert law.eso == (0.0,) * 4 and law.pose_f == (0.0,) * 4
+
+
+def test_asmc_reset_zeroes_the_states_of_its_parts():
+    """The derivative filter, the pose filter and the ESO: a reset law saves an all-zero state."""
+    law = Asmc(AsmcParams(deriv_source=1, t_pose_filter=0.01, accel_source=1))
+    law.step(1.0, 1e-3, Measurement(4.0, 1.0, 2.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 5.0, 4.0), circle(1.0))
+    st = law.get_state()
+    assert st["filt"] != [0.0] * 6 and st["pose_f"] != [0.0] * 4 and st["eso"] != [0.0] * 4
+    law.reset()
+    st = law.get_state()
+    assert (st["filt"], st["pose_f"], st["eso"]) == ([0.0] * 6, [0.0] * 4, [0.0] * 4)
 
 
 def test_asmc_state_keys_and_values():
     law = Asmc()
     law.step(1.0, 1e-3, Measurement(4.0, 1.0, 2.0, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 5.0, 4.0), circle(1.0))
     st = law.get_state()
-    assert set(st) == {"started", "xi1", "xi2", "tau2", "filt", "tau", "diag", "eso", "pose_f"}
+    # the paper's law has no part with a state of its own (filter, ESO, estimator)
+    assert set(st) == {"started", "xi1", "xi2", "tau2", "tau", "diag"}
     assert st["started"] is True and st["tau"] == list(law.tau) and st["diag"] == law.diag
-    assert (st["xi1"], st["xi2"], st["tau2"], st["filt"]) == (list(law.xi1), list(law.xi2),
-                                                              list(law.tau2), list(law.filt))
+    assert (st["xi1"], st["xi2"], st["tau2"]) == (list(law.xi1), list(law.xi2), list(law.tau2))
     other = Asmc()
     other.set_state(st)
     assert other.get_state() == st

@@ -27,8 +27,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 # id: (category of the issue, file, text, replacement); the text occurs exactly once (the paper's
-# path where the code has several: sliding_variable's s, Asmc.step's tau1 and tau2, the master's
-# single-rate step; tests/test_docs.py checks it)
+# part where the code has several: observer (16)'s s, Asmc.step's tau1, the explicit switching's
+# tau2, the master's single-rate step; tests/test_docs.py checks it)
 BUGS = {
     "coriolis-R": ("plant: one wheel's Coriolis term", "plant/wmr.py",
                    "fr = tau_R - bw * wl", "fr = tau_R + bw * wl"),
@@ -42,19 +42,20 @@ BUGS = {
                   "model.g * etad - tdr", "model.g * etad + tdr"),
     "lateral-C-sign": ("plant: a slip term's sign", "plant/wmr.py",
                        "gld) - ceta - model.g", "gld) + ceta - model.g"),
-    "observer-a1-for-a2": ("controller: observer gains inside s", "controller/asmc.py",
-                           "xi2d = (-p.a2 * math.tanh(p.b_obs * (xi1[0] - x1[0])), -p.a2 * math.tanh(p.b_obs * (xi1[1] - x1[1])))",
-                           "xi2d = (-p.a1 * math.tanh(p.b_obs * (xi1[0] - x1[0])), -p.a1 * math.tanh(p.b_obs * (xi1[1] - x1[1])))"),
-    "observer-xi1-for-xi2": ("controller: observer states inside s", "controller/asmc.py",
-                             "\n    sv = (x2d[0] + k2 * (x2[0] + xi2[0])", "\n    sv = (x2d[0] + k2 * (x2[0] + xi1[0])"),
+    "observer-a1-for-a2": ("controller: observer gains inside s", "controller/asmc_observer.py",
+                           "xi2d = (-a2 * math.tanh(b * (xi1[0] - x1[0])), -a2 * math.tanh(b * (xi1[1] - x1[1])))",
+                           "xi2d = (-self.a1 * math.tanh(b * (xi1[0] - x1[0])), -self.a1 * math.tanh(b * (xi1[1] - x1[1])))"),
+    "observer-xi1-for-xi2": ("controller: observer states inside s", "controller/asmc_observer.py",
+                             "x1[1])))\n        sv = (x2d[0] + k2 * (x2[0] + xi2[0])",
+                             "x1[1])))\n        sv = (x2d[0] + k2 * (x2[0] + xi1[0])"),
     "k1-k2-swapped": ("controller: k1/k2 swapped", "controller/asmc.py",
-                      "xi2d, sv = sliding_variable(p, x1, x2, x2d, xi1, xi2)\n        k1, k2 = p.k1, p.k2\n        # h_w",
-                      "xi2d, sv = sliding_variable(p, x1, x2, x2d, xi1, xi2)\n        k1, k2 = p.k2, p.k1\n        # h_w"),
-    "k1-k2-swapped-in-s": ("controller: k1/k2 swapped", "controller/asmc.py",
-                           "\n    sv = (x2d[0] + k2 * (x2[0] + xi2[0]) + k1 * x1[0]",
-                           "\n    sv = (x2d[0] + k1 * (x2[0] + xi2[0]) + k2 * x1[0]"),
-    "tau2-start": ("controller: tau2 period mean -> start value", "controller/asmc.py",
-                   "t2 = self._tau2_mean(h, sv)\n        w = _mv(hinv", "t2 = self.tau2\n        w = _mv(hinv"),
+                      "model, lam, k1, k2 = self.model, self.lam, self.k1, self.k2",
+                      "model, lam, k1, k2 = self.model, self.lam, self.k2, self.k1"),
+    "k1-k2-swapped-in-s": ("controller: k1/k2 swapped", "controller/asmc_observer.py",
+                           "x1[1])))\n        sv = (x2d[0] + k2 * (x2[0] + xi2[0]) + k1 * x1[0]",
+                           "x1[1])))\n        sv = (x2d[0] + k1 * (x2[0] + xi2[0]) + k2 * x1[0]"),
+    "tau2-start": ("controller: tau2 period mean -> start value", "controller/asmc_torque.py",
+                   "t2 = (frac * tau2[0] - kk * s0, frac * tau2[1] - kk * s1)", "t2 = tau2"),
     "ref-outputs-swapped": ("FMU: reference outputs swapped", "fmu_src/core.py",
                             "[tau[0], tau[1], ref[0], ref[1]]", "[tau[0], tau[1], ref[1], ref[0]]"),
     "jacobi-as-gauss-seidel": ("master: ordering", "cosim/engine/master.py",
