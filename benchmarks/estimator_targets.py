@@ -21,18 +21,16 @@ sys.path.insert(0, str(ROOT))
 from cosim.report import lab_report                                         # noqa: E402
 from cosim.engine.inprocess import run_closed_loop                          # noqa: E402
 from cosim.engine.runner import metrics_of                                   # noqa: E402
+from controller.asmc_lab import ESTIMATOR_FIELDS, lab_set                   # noqa: E402
 
 STEP = 1e-3
 NOISE = lab_report.NOISE
 PREVIOUS_LAB_SET = lab_report.PREVIOUS_LAB_SET   # the lab scenarios' [asmc] table before issue 22
-# The [asmc] table of the lab scenarios (tests/test_lab_report.py checks they are equal).
+# The [asmc] table of the lab scenarios, from its one source, AsmcLabParams' defaults
+# (controller/asmc_lab.py; tests/test_asmc_lab.py derives the scenarios' tables from it).
 # What the robot is, as the controller is told it: tau_max = the motors' limit, motor_lag = their
 # lag, sigma_* = the sensors' data sheet.  The rows below change the robot and tell the controller.
-ESTIMATOR_SET = {
-    "switching": 1, "estimator": 2, "model_terms": 1, "anti_windup": 1, "tau_max": 20.0, "motor_lag": 0.0,
-    "dist_model": 0, "q_dist": 0.03, "tau_rate_max": 0.0,
-    "sigma_pose": 0.002, "sigma_theta": 0.002, "sigma_vel": 0.02, "sigma_omega": 0.01, "sigma_acc": 0.2,
-}
+ESTIMATOR_SET = lab_set(ESTIMATOR_FIELDS)
 
 
 def scenario(curve, period, keep, table):

@@ -5,8 +5,10 @@ implicit switching (Acary and Brogliato 2010), the Kalman estimator of P with D1
 (``estimator = 2``, docs/estimator.md), the rigid-body terms in tau1 (``model_terms = 1``)
 and back-calculation anti-windup under the motors' limit ``tau_max``, with the estimator
 told a lab robot's sensors (``sigma_*``) and the disturbance's process noise ``q_dist``.
-These are the ``[asmc]`` table of cosim/scenarios/lab-route.toml (tests/test_asmc_lab.py
-keeps the two equal).
+AsmcLabParams' defaults are the one source of the lab set: ``lab_set()`` gives it by name, the
+``[asmc]`` tables of the lab scenarios (cosim/scenarios/lab-*.toml) list it (tests/test_asmc_lab.py
+derives each table from it), and benchmarks/estimator_targets.py and
+cosim/report/baselines_runs.py take their ``ESTIMATOR_SET`` from ``lab_set(ESTIMATOR_FIELDS)``.
 
 A user sets the nominal model to their robot (the WmrParams fields m_G, m_w, I_w, I_D,
 I_G, r, b, a), ``tau_max`` to their motors' limit and ``sigma_*`` to their sensors.  The
@@ -61,7 +63,15 @@ LAB_FIELDS = ("switching", "estimator", "model_terms", "anti_windup", "tau_max",
               "sigma_pose", "sigma_theta", "sigma_vel", "sigma_omega", "sigma_acc")
 
 
-def lab_set() -> dict:
-    """The lab set by name: as an ``[asmc]`` table it gives AsmcController AsmcLabController's law."""
+# LAB_FIELDS and the other knobs a user of the set sets to their robot, at the lab robot's value:
+# the motors' lag, the disturbance model and the slew limit (lab-circle's [asmc] lists these too).
+ESTIMATOR_FIELDS = ("switching", "estimator", "model_terms", "anti_windup", "tau_max", "motor_lag",
+                    "dist_model", "q_dist", "tau_rate_max", "sigma_pose", "sigma_theta", "sigma_vel",
+                    "sigma_omega", "sigma_acc")
+
+
+def lab_set(names=LAB_FIELDS) -> dict:
+    """The lab set by name (AsmcLabParams' defaults of ``names``): as an ``[asmc]`` table it gives
+    AsmcController AsmcLabController's law."""
     p = AsmcLabParams()
-    return {n: getattr(p, n) for n in LAB_FIELDS}
+    return {n: getattr(p, n) for n in names}

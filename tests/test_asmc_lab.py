@@ -10,7 +10,7 @@ import pytest
 
 from controller import registry
 from controller.asmc import Asmc, AsmcParams
-from controller.asmc_lab import LAB_FIELDS, AsmcLabParams, lab_set
+from controller.asmc_lab import ESTIMATOR_FIELDS, LAB_FIELDS, AsmcLabParams, lab_set
 from controller.common import Measurement
 from cosim import scenarios as scn
 from cosim.report import your_robot as yr
@@ -32,6 +32,33 @@ def test_lab_defaults_are_lab_route_asmc_table():
     assert _changed(AsmcLabParams()) == {k: v for k, v in table.items() if v != getattr(AsmcParams(), k)}
     assert _changed(AsmcLabParams()) == {"switching": 1, "estimator": 2, "model_terms": 1,
                                          "anti_windup": 1, "tau_max": 20.0}
+
+
+LAB_SCENARIOS = tuple(n for n in scn.available() if n.startswith("lab-"))
+
+
+@pytest.mark.parametrize("name", LAB_SCENARIOS)
+def test_each_lab_scenarios_asmc_table_is_derived_from_the_one_source(name):
+    """The [asmc] tables of cosim/scenarios/lab-*.toml stay written out for a user to read and
+    change, but their values are AsmcLabParams' defaults (controller/asmc_lab.py, the one source of
+    the lab set), by one of its two lists of names: LAB_FIELDS or ESTIMATOR_FIELDS, in order."""
+    table = scn.load(name).per_controller["asmc"]
+    names = tuple(table)
+    assert names in (LAB_FIELDS, ESTIMATOR_FIELDS), names
+    want = lab_set(names)
+    toml = "\n".join(f"{k} = {v!r}" for k, v in want.items())
+    assert table == want, f"{name}.toml's [asmc] should read:\n{toml}"
+    assert [type(v) for v in table.values()] == [type(v) for v in want.values()]   # 1 is not 1.0
+
+
+def test_the_lab_sets_one_source_holds_the_lab_values():
+    """Guard on the source itself: the lab set of docs/estimator.md (a change here is a change
+    of every lab scenario, and of this test)."""
+    assert lab_set(ESTIMATOR_FIELDS) == {
+        "switching": 1, "estimator": 2, "model_terms": 1, "anti_windup": 1, "tau_max": 20.0, "motor_lag": 0.0,
+        "dist_model": 0, "q_dist": 0.03, "tau_rate_max": 0.0,
+        "sigma_pose": 0.002, "sigma_theta": 0.002, "sigma_vel": 0.02, "sigma_omega": 0.01, "sigma_acc": 0.2}
+    assert set(LAB_FIELDS) < set(ESTIMATOR_FIELDS)
 
 
 @pytest.mark.parametrize("route", ROUTES[1:])

@@ -2,7 +2,6 @@
 (no run), and its jobs are the scenarios they claim to be."""
 from __future__ import annotations
 
-import ast
 import math
 from pathlib import Path
 
@@ -41,10 +40,12 @@ def rows():
     return fake_rows()
 
 
-def test_the_estimator_set_is_the_benchmarks_set():
-    tree = ast.parse((ROOT / "benchmarks" / "estimator_targets.py").read_text())
-    node = next(n for n in tree.body if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "ESTIMATOR_SET")
-    assert ast.literal_eval(node.value) == br.ESTIMATOR_SET
+def test_the_estimator_set_is_the_benchmarks_set_from_its_one_source():
+    from benchmarks.estimator_targets import ESTIMATOR_SET
+    from controller.asmc_lab import ESTIMATOR_FIELDS, AsmcLabParams
+    assert br.ESTIMATOR_SET == ESTIMATOR_SET
+    assert br.ESTIMATOR_SET == {k: getattr(AsmcLabParams(), k) for k in ESTIMATOR_FIELDS}
+    assert (br.ESTIMATOR_SET["estimator"], br.ESTIMATOR_SET["q_dist"], br.ESTIMATOR_SET["tau_max"]) == (2, 0.03, 20.0)
 
 
 def test_jobs_are_the_cases_they_name():

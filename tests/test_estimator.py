@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from controller.asmc import Asmc, AsmcParams
+from controller.asmc_lab import lab_set
 from controller.common import MEAS_NAMES, Measurement
 from controller.estimator import (EstimatorParams, PointEstimator, initial_covariance, noise_variances,
                                   predict_axis, process_noise, transition, update_axis)
@@ -24,10 +25,10 @@ from cosim.engine.runner import run_one
 from plant.wmr import OUTPUT_NAMES, Plant, PlantParams
 
 H = 0.005
-LAB_SIGMAS = dict(sigma_pose=0.002, sigma_theta=0.002, sigma_vel=0.02, sigma_omega=0.01, sigma_acc=0.2)
-# the recommended set (benchmarks/estimator_targets.py ESTIMATOR_SET)
-EST_SET = dict(switching=1, estimator=2, model_terms=1, anti_windup=1, tau_max=20.0, dist_model=0,
-               q_dist=0.03, **LAB_SIGMAS)
+# the lab sensors, and the recommended set, from its one source (controller/asmc_lab.py)
+LAB_SIGMAS = lab_set(("sigma_pose", "sigma_theta", "sigma_vel", "sigma_omega", "sigma_acc"))
+EST_SET = lab_set(("switching", "estimator", "model_terms", "anti_windup", "tau_max", "dist_model", "q_dist",
+                   *LAB_SIGMAS))
 _IDX = tuple(OUTPUT_NAMES.index(n) for n in MEAS_NAMES)
 
 

@@ -13,6 +13,7 @@ from copy import deepcopy
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
+from controller.asmc_lab import ESTIMATOR_FIELDS, lab_set
 from cosim import scenarios as scn
 from cosim.report import lab_report
 
@@ -28,13 +29,10 @@ SLIP_LEVELS = (0.0, 0.5, 1.0, 1.5, 2.0)      # x the paper's slips (28)
 SLIP = ("slip_amp_R", "slip_amp_L", "eta_dot_slip")
 MISMATCH_SAMPLES = 2      # of the mismatch-slip study's 6 mass/inertia draws (budget: its first 2)
 
-# The ASMC's estimator set, as benchmarks/estimator_targets.py ESTIMATOR_SET and docs/estimator.md
-# recommend it (tests/test_baselines.py checks the two are equal). It replaces the [asmc] table.
-ESTIMATOR_SET = {
-    "switching": 1, "estimator": 2, "model_terms": 1, "anti_windup": 1, "tau_max": 20.0, "motor_lag": 0.0,
-    "dist_model": 0, "q_dist": 0.03, "tau_rate_max": 0.0,
-    "sigma_pose": 0.002, "sigma_theta": 0.002, "sigma_vel": 0.02, "sigma_omega": 0.01, "sigma_acc": 0.2,
-}
+# The ASMC's estimator set as docs/estimator.md recommends it, from its one source (AsmcLabParams'
+# defaults, controller/asmc_lab.py; benchmarks/estimator_targets.py takes the same). It replaces the
+# [asmc] table.
+ESTIMATOR_SET = lab_set(ESTIMATOR_FIELDS)
 # Each controller's best fair-tuning draw (cosim/studies/fair-<name>.toml, scored by
 # benchmarks/tune_baselines.py), rounded to 2 digits, where it beat the current set; DOSM's goes
 # in the tables whatever (issue 23: the tuned DOSM beside the paper's gains).

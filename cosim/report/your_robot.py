@@ -20,6 +20,7 @@ from copy import deepcopy
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
+from controller.asmc_lab import AsmcLabParams
 from cosim import scenarios as scn
 from cosim.record.safe_io import write_atomic
 from plant.robot import WmrParams, mass_matrix
@@ -101,7 +102,7 @@ def q_dist_for(robot: Dict) -> float:
     against the lab robot's: a load torque that is a fixed share of the motors' is an
     acceleration D in proportion to a_max, and the world-frame D turns with the robot in a
     corner at a rate |D| omega, whose square the intensity q_dist of D_dot follows."""
-    return round(0.03 * (authority(robot)[0] / authority(ROBOTS[0])[0]) ** 2, 3)
+    return round(AsmcLabParams().q_dist * (authority(robot)[0] / authority(ROBOTS[0])[0]) ** 2, 3)
 
 
 # What a user changes first, one at a time, on the paper's robot on lab-route (the ASMC's lab
