@@ -32,7 +32,7 @@ from controller.asmc_params import (ACCEL_ESO, ACCEL_SENSORS, DERIV_FILTER, DERI
                                     ESTIMATOR_KALMAN_D1, ESTIMATOR_OFF, SWITCH_EXPLICIT, SWITCH_IMPLICIT,
                                     XI2_INIT_LAMBDA, XI2_INIT_ZERO, AsmcGains, AsmcParams, Pair, Quad)
 from controller.asmc_state import DerivativeFilter, Eso, EsoX2, MeasuredD2, PointSource, PoseFilter, Sensors
-from controller.asmc_torque import (BackCalculation, ExplicitSwitching, ImplicitSwitching, Motors, Windup,
+from controller.asmc_torque import (BackCalculation, ExplicitSwitching, ImplicitSwitching, Motors, Switching, Windup,
                                     implicit_tau2, limits, slew_magnitude)
 from controller.common import Measurement, float_pair
 from controller.reference import Sample, offset_point
@@ -81,7 +81,7 @@ class Asmc:
         self.motors: Motors = KnownMotors(src.est, p.lag_target) if isinstance(src, Kalman) else Motors()
         self.terms = known_terms(p, model)
         self.d1 = d1_source(p)
-        self.switching = ImplicitSwitching(p) if p.switching == SWITCH_IMPLICIT else ExplicitSwitching(p)
+        self.switching: Switching = ImplicitSwitching(p) if p.switching == SWITCH_IMPLICIT else ExplicitSwitching(p)
         self.limits = limits(p)
         self.windup: Windup = BackCalculation(model, self.motors) if p.anti_windup else Windup()
         self.reset()
