@@ -147,7 +147,7 @@ class Asmc:
         tau_c = self.motors.lead((m11 * w[0] + m12 * w[1], m12 * w[0] + m11 * w[1]), h)
         tau = tau_c
         for part in self.limits:
-            tau = part.limit(tau, self.tau, h)
+            tau = part.limit(tau, self.tau, h, m)
         t2_next = self.windup.tau2_next(t2_next, tau_c, tau, tau1, hm, h)
         self.d2_hat, self.x2_used, self.tau1 = D2, x2, tau1
         self._record(m, ref, x1, xi1, xi2, sv, tau)

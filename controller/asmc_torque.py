@@ -6,9 +6,11 @@ Parts, chosen when the law is made (controller/asmc.py ``Asmc.__init__``):
   implicit (backward Euler, Acary and Brogliato 2010);
 - the motors as the controller knows them: the lead that makes a known lag reach the torque
   the law wants, and the mean torque they apply (ideal: the command itself);
-- torque limits, applied in order to the command: the slew limit, the saturation at
-  tau_max, then any further limit (the traction limit of issue 32 goes last, so that the
-  anti-windup sees it as part of what the motors can give);
+- torque limits, applied in order to the command, each given the sample's measurement: the
+  slew limit and the saturation at tau_max.  A traction limit (issue 32) is one more: it
+  reads the wheel speeds and the body's rate from the measurement, and goes before the
+  saturation if it scales the pair (the clamp of one wheel turns the pair, a scaling does
+  not).  Whatever the chain, the anti-windup sees it all as what the motors can give;
 - anti-windup: none, or back-calculation of tau2 from what the limited torque achieves.
 
 Plain floats: this runs inside the controller FMU.
@@ -20,7 +22,7 @@ from typing import Tuple
 
 from controller.asmc_model import PointModel
 from controller.asmc_params import AsmcParams, Pair, Quad
-from controller.common import saturate, sgn
+from controller.common import Measurement, saturate, sgn
 
 
 class Switching:
@@ -103,9 +105,10 @@ class Motors:
 
 
 class TorqueLimit:
-    """One limit on the command (N.m), given the command of the last period."""
+    """One limit on the command (N.m), given the command of the last period and the sample's
+    measurement (wheel speeds, body rate: what a traction limit reads)."""
 
-    def limit(self, tau: Pair, prev: Pair, h: float) -> Pair:
+    def limit(self, tau: Pair, prev: Pair, h: float, m: Measurement) -> Pair:
         raise NotImplementedError
 
 
@@ -115,7 +118,7 @@ class SlewLimit(TorqueLimit):
     def __init__(self, rate: float):
         self.rate = rate
 
-    def limit(self, tau: Pair, prev: Pair, h: float) -> Pair:
+    def limit(self, tau: Pair, prev: Pair, h: float, m: Measurement) -> Pair:
         step = self.rate * h
         return slew_magnitude(tau[0], prev[0], step), slew_magnitude(tau[1], prev[1], step)
 
@@ -126,7 +129,7 @@ class Saturation(TorqueLimit):
     def __init__(self, tau_max: float):
         self.tau_max = tau_max
 
-    def limit(self, tau: Pair, prev: Pair, h: float) -> Pair:
+    def limit(self, tau: Pair, prev: Pair, h: float, m: Measurement) -> Pair:
         return saturate(tau, self.tau_max)
 
 
@@ -166,7 +169,8 @@ class BackCalculation(Windup):
 
 
 def limits(p: AsmcParams) -> Tuple[TorqueLimit, ...]:
-    """The limits of ``tau_rate_max`` and ``tau_max``, in the order they act."""
+    """The limits of ``tau_rate_max`` and ``tau_max``, in the order they act (a new limit: one
+    more line here, off when its parameter is at its default)."""
     parts: Tuple[TorqueLimit, ...] = ()
     if p.tau_rate_max > 0.0:
         parts += (SlewLimit(p.tau_rate_max),)

@@ -475,3 +475,54 @@ def test_pose_filter_predicts_with_the_mean_velocity_and_corrects_toward_the_mea
     want = pred + (1 - math.exp(-h / 0.02)) * (p1 - pred)
     assert used == pytest.approx(want, rel=1e-12)
     assert np.min(np.abs(want - p1)) > 1e-4                 # the filter is not the measurement
+
+
+# --- one law, options as parts (issue 35) ---------------------------------------------------
+
+def test_the_step_tests_no_option():
+    """Asmc.step is eqs (19)-(22) once: its only branch is the first sample's, it reads no
+    parameter (every option was turned into a part by the constructor)."""
+    import ast
+    import inspect
+    import textwrap
+    tree = ast.parse(textwrap.dedent(inspect.getsource(Asmc.step)))
+    ifs = [n for n in ast.walk(tree) if isinstance(n, (ast.If, ast.IfExp))]
+    assert [ast.unparse(n.test) for n in ifs] == ["first"]
+    reads = {ast.unparse(n) for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    assert not any(r.startswith("self.p.") or r == "self.p" for r in reads), sorted(reads)
+
+
+def test_the_papers_law_is_made_of_the_papers_parts_only():
+    from controller.asmc_model import PaperTerms, RigidBodyTerms
+    from controller.asmc_observer import EstimatorD1, Observer16, Observer16Ramp
+    from controller.asmc_state import MeasuredD2, Sensors
+    from controller.asmc_torque import BackCalculation, ExplicitSwitching, ImplicitSwitching, Motors, Windup
+    law = Asmc()
+    assert (type(law.source), type(law.terms), type(law.d1), type(law.switching), type(law.motors),
+            type(law.windup), law.limits) == (Sensors, PaperTerms, Observer16, ExplicitSwitching, Motors, Windup, ())
+    lab = Asmc(AsmcParams(**PREVIOUS_LAB_SET, model_terms=1))
+    assert (type(lab.terms), type(lab.d1), type(lab.switching), type(lab.windup)) == \
+        (RigidBodyTerms, Observer16Ramp, ImplicitSwitching, BackCalculation)
+    assert isinstance(lab.source, Eso) and isinstance(lab.source.inner, MeasuredD2)
+    assert [type(x).__name__ for x in lab.limits] == ["SlewLimit", "Saturation"]
+    assert type(Asmc(AsmcParams(estimator=2)).d1) is EstimatorD1
+
+
+def test_a_new_torque_limit_needs_no_change_to_the_step_and_the_anti_windup_sees_it():
+    """A limit appended to the chain (as a traction limit would be, issue 32) acts on the
+    command and the back-calculation makes tau2 what the limited torque achieves.  The extra
+    limit is a second Saturation: a part subclassed here would not be compiled with the law
+    (fmu_src/compile.py: a class derived from a compiled one must be compiled too)."""
+    from controller.asmc_torque import Saturation
+    ctrl = dict(PERFECT_VARIANT, tau_max=1e3, anti_windup=1)
+    ref, law = Asmc(AsmcParams(**ctrl)), Asmc(AsmcParams(**ctrl))
+    law.limits = law.limits + (Saturation(2.0),)
+    m = Measurement(4.9, -3.0, 1.6, 0.1, 0.3, 0.05, 0.0, 0.0, 0.0, 2.0, 1.9)
+    ta = ref.step(0.0, 0.005, m, BUILTIN[CIRCLE](0.0))
+    tb = law.step(0.0, 0.005, m, BUILTIN[CIRCLE](0.0))
+    assert min(abs(ta[0]), abs(ta[1])) > 2.0 and max(abs(ta[0]), abs(ta[1])) < 1e3
+    assert tb == (math.copysign(2.0, ta[0]), math.copysign(2.0, ta[1]))
+    hm = law.model.h(math.cos(m.theta), math.sin(m.theta))
+    Et = law.model.e_tau(hm, tb)
+    assert law.tau2 == pytest.approx((Et[0] - law.tau1[0], Et[1] - law.tau1[1]), rel=1e-12)
+    assert ref.tau2 != pytest.approx(law.tau2, rel=1e-3)        # without the limit, (22) as it is
