@@ -35,8 +35,9 @@ DEFAULT_OUT = ROOT / "build" / "compiled"
 COMPILED = ("plant.robot", "plant.disturbances", "plant.body", "plant.actuators", "plant.sensors", "plant.outputs",
             "plant.tyre", "plant.tyre_body", "plant.tyre_plant", "plant.wmr",
             "controller.common", "controller.reference",
-            "controller.estimator", "controller.asmc", "controller.asmc_lab", "controller.kanayama",
-            "controller.dosm", "controller.ctpid")
+            "controller.estimator", "controller.asmc_params", "controller.asmc_model", "controller.asmc_state",
+            "controller.asmc_observer", "controller.asmc_torque", "controller.asmc_kalman", "controller.asmc",
+            "controller.asmc_lab", "controller.kanayama", "controller.dosm", "controller.ctpid")
 
 _SETUP = """
 import sys
