@@ -160,8 +160,8 @@ def test_no_circles():
     assert circles(project_graph()) == []
 
 
-# the layers of models and glue; controller/ joins once the ASMC is split into its parts
-SIZED = ("plant", "fmu_src", "cosim")
+# every package of the tree (benchmarks/, tests/ and tools/ are scripts, not the product)
+SIZED = ("plant", "controller", "fmu_src", "cosim")
 
 
 @pytest.mark.parametrize("path", sorted(p for top in SIZED for p in (ROOT / top).rglob("*.py")),

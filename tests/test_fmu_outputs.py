@@ -162,6 +162,9 @@ def test_every_plant_output_obeys_eqs_1_to_3_27_28(which, request):
     assert np.array_equal(P("tau_applied_R")[1:], tau_R[:-1])
     assert np.array_equal(P("tau_applied_L")[1:], tau_L[:-1])
     assert P("tau_applied_R")[0] == 0.0 and P("tau_applied_L")[0] == 0.0
+    # no tyres (tyre_model = 0): the tyre outputs hold 0 throughout
+    for name in ("slip_ratio_R", "slip_ratio_L", "grip_use_R", "grip_use_L"):
+        assert np.array_equal(P(name), np.zeros_like(t)), name
     assert rows.unread(PLANT) == []
 
 
@@ -187,6 +190,10 @@ def test_every_asmc_output_is_its_law_on_the_row(asmc_rows):
         e = hm.asmc(g, rows.measurement(k), tk, xi1[k], xi2[k], tau2[k], H)
         assert eP[k] == pytest.approx(e["x1"], abs=1e-12), k
         assert D1[k] == pytest.approx(-g["lam"] * e["x1"], abs=1e-11), k
+        # the P the law used: the measured M plus d along the measured heading (notes item 9)
+        th = rows(PLANT, "theta")[k]
+        assert (C("x_P")[k], C("y_P")[k]) == pytest.approx(
+            (x[k] + g["d"] * math.cos(th), y[k] + g["d"] * math.sin(th)), abs=1e-12), k
         assert s[k] == pytest.approx(e["s"], rel=1e-9, abs=1e-9), k
         assert tau[k] == pytest.approx(e["tau"], rel=1e-9, abs=1e-9), k
         if k == 0:

@@ -273,7 +273,7 @@ def test_chunks_follow_chunk_rows(tmp_path):
     np.testing.assert_array_equal(read_signals(path, ["tau_R"])[1]["tau_R"], read_signals(path2, ["tau_R"])[1]["tau_R"])
 
 
-TRUTH = [*LAB, "x_P", "y_P"]
+TRUTH = LAB   # with the ASMC diagnostics x_P, y_P: what D1_true needs
 DESIGN = {"lam": 10.0, "d": 0.1}
 
 
