@@ -23,7 +23,7 @@ Plain floats: this runs inside the controller FMU.
 from __future__ import annotations
 
 import math
-from typing import Tuple
+from typing import Optional, Tuple
 
 from controller.asmc_kalman import Kalman, KalmanPoseVelocity, KnownMotors
 from controller.asmc_model import PointModel, known_terms, mv
@@ -34,7 +34,9 @@ from controller.asmc_params import (ACCEL_ESO, ACCEL_SENSORS, DERIV_FILTER, DERI
 from controller.asmc_state import DerivativeFilter, Eso, EsoX2, MeasuredD2, PointSource, PoseFilter, Sensors
 from controller.asmc_torque import (BackCalculation, ExplicitSwitching, ImplicitSwitching, Motors, Switching, Windup,
                                     implicit_tau2, limits, slew_magnitude)
+from controller.asmc_traction import kalman_on_tyres, surface, traction_parts
 from controller.common import Measurement, float_pair
+from controller.traction import SpinGuard
 from controller.reference import Sample, offset_point
 
 __all__ = ("ACCEL_ESO", "ACCEL_SENSORS", "DERIV_FILTER", "DERIV_SENSORS", "ESTIMATOR_KALMAN", "ESTIMATOR_KALMAN_D1",
@@ -50,11 +52,14 @@ def paper_law(p: AsmcParams) -> bool:
             and not p.anti_windup and not p.estimator)
 
 
-def point_source(p: AsmcParams, model: PointModel) -> PointSource:
+def point_source(p: AsmcParams, model: PointModel, guard: Optional[SpinGuard] = None) -> PointSource:
     """The part that gives the state of P, from ``estimator``, ``deriv_source``,
     ``t_pose_filter``, ``accel_source`` and ``x2_source`` (the estimator replaces the others).
-    The measured sources form D2 only for the parts that read it: implicit switching and the ESO."""
+    The measured sources form D2 only for the parts that read it: implicit switching and the ESO.
+    ``guard``: the traction keeping's spin guard (grip_mu > 0), whose flags the estimator reads."""
     if p.estimator != ESTIMATOR_OFF:
+        if guard is not None:
+            return kalman_on_tyres(p, model, guard)
         return Kalman(p, model) if p.est_acc else KalmanPoseVelocity(p, model)
     src: PointSource = DerivativeFilter(p, model) if p.deriv_source == DERIV_FILTER else Sensors(p, model)
     if p.t_pose_filter > 0.0:
@@ -75,14 +80,17 @@ class Asmc:
         self.m11, self.m12 = model.m11, model.m12
         self.d, self.lam, self.k1, self.k2 = p.d, p.lam, p.k1, p.k2
         self.paper = paper_law(p)
-        self.source = point_source(p, model)
+        # the traction keeping (issue 32, controller/asmc_traction.py): none at grip_mu = 0
+        traction, grip = traction_parts(p)
+        self.source = point_source(p, model, None if traction is None else traction.guard)
         src = self.source
         # the controller's model of its motors: the estimator's, or none (the command is the torque)
         self.motors: Motors = KnownMotors(src.est, p.lag_target) if isinstance(src, Kalman) else Motors()
         self.terms = known_terms(p, model)
         self.d1 = d1_source(p)
         self.switching: Switching = ImplicitSwitching(p) if p.switching == SWITCH_IMPLICIT else ExplicitSwitching(p)
-        self.limits = limits(p)
+        self.limits = limits(p, grip)
+        self.surface = surface(p)
         self.windup: Windup = BackCalculation(model, self.motors) if p.anti_windup else Windup()
         self.reset()
 
@@ -136,9 +144,11 @@ class Asmc:
         x2d, D2 = self.source.acceleration(m, c, s, zp_ddot, x1d, F, hm, self.tau)
         # xi1, xi2 (the estimate of D1) and the sliding variable s, eq (19)
         xi1, xi2, xi2d, sv = self.d1.surface(self.xi1, self.xi2, x1, x1d, x2, x2d)
+        # x1 as the surface sees it: whole, or limited far from the path (catch_up_speed > 0)
+        x1s, sv = self.surface.limit(x1, sv)
         # tau1, eq (21), with the known terms F in place of P x2
-        tau1 = (-F[0] - k2 * (x2[0] + xi2[0]) - k1 * x1[0] - xi2d[0],
-                -F[1] - k2 * (x2[1] + xi2[1]) - k1 * x1[1] - xi2d[1])
+        tau1 = (-F[0] - k2 * (x2[0] + xi2[0]) - k1 * x1s[0] - xi2d[0],
+                -F[1] - k2 * (x2[1] + xi2[1]) - k1 * x1s[1] - xi2d[1])
         # tau2, eq (22): over the period, and at its end
         t2, t2_next = self.switching.tau2(h, sv, D2, self.tau2)
         # eq (20): tau = E^-1 (tau1 + tau2), E^-1 = M h^-1 (item 16); then the motors and limits

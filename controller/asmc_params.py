@@ -10,6 +10,7 @@ from typing import Tuple
 
 from controller.common import ControllerParams
 from controller.estimator import EstimatorParams
+from controller.traction import SurfaceParams
 from plant.params import interpreted, param
 
 DERIV_SENSORS = 0
@@ -87,9 +88,10 @@ class AsmcGains(ControllerParams):
 
 @interpreted
 @dataclass(frozen=True)
-class AsmcParams(EstimatorParams, AsmcGains):
-    """Gains of the ASMC, its observer and its estimator; the inherited fields are its nominal
-    model and reference.  The estimator's fields follow the gains (field order = FMU variables)."""
+class AsmcParams(SurfaceParams, EstimatorParams, AsmcGains):
+    """Gains of the ASMC, its observer, its estimator and its traction keeping; the inherited
+    fields are its nominal model and reference.  The estimator's fields follow the gains, the
+    traction keeping's (controller/traction.py) follow those (field order = FMU variables)."""
 
     estimator: int = param(ESTIMATOR_OFF, "1",
                            "state and disturbance of P from: 0 the options above (paper), 1 a Kalman "

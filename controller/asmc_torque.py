@@ -7,10 +7,11 @@ Parts, chosen when the law is made (controller/asmc.py ``Asmc.__init__``):
 - the motors as the controller knows them: the lead that makes a known lag reach the torque
   the law wants, and the mean torque they apply (ideal: the command itself);
 - torque limits, applied in order to the command, each given the sample's measurement: the
-  slew limit and the saturation at tau_max.  A traction limit (issue 32) is one more: it
-  reads the wheel speeds and the body's rate from the measurement, and goes before the
-  saturation if it scales the pair (the clamp of one wheel turns the pair, a scaling does
-  not).  Whatever the chain, the anti-windup sees it all as what the motors can give;
+  slew limit, the traction keeping of issue 32 (controller/asmc_traction.py: it reads the
+  wheel speeds and the body's velocity from the measurement, and goes before the saturation
+  because it scales the pair: the clamp of one wheel turns the pair, a scaling does not), and
+  the saturation at tau_max.  Whatever the chain, the anti-windup sees it all as what the
+  motors can give;
 - anti-windup: none, or back-calculation of tau2 from what the limited torque achieves.
 
 Plain floats: this runs inside the controller FMU.
@@ -168,12 +169,14 @@ class BackCalculation(Windup):
         return (Eap[0] - tau1[0], Eap[1] - tau1[1])
 
 
-def limits(p: AsmcParams) -> Tuple[TorqueLimit, ...]:
-    """The limits of ``tau_rate_max`` and ``tau_max``, in the order they act (a new limit: one
-    more line here, off when its parameter is at its default)."""
+def limits(p: AsmcParams, traction: Tuple[TorqueLimit, ...] = ()) -> Tuple[TorqueLimit, ...]:
+    """The limits of ``tau_rate_max``, the traction keeping's (``traction``: controller/asmc_traction.py,
+    off at grip_mu = 0) and ``tau_max``, in the order they act (a new limit: one more line here,
+    off when its parameter is at its default)."""
     parts: Tuple[TorqueLimit, ...] = ()
     if p.tau_rate_max > 0.0:
         parts += (SlewLimit(p.tau_rate_max),)
+    parts += traction
     if p.tau_max > 0.0:
         parts += (Saturation(p.tau_max),)
     return parts

@@ -35,6 +35,7 @@ def test_lab_defaults_are_lab_route_asmc_table():
 
 
 LAB_SCENARIOS = tuple(n for n in scn.available() if n.startswith("lab-"))
+GRIP_FIELDS = ("grip_mu", "wheel_load", "catch_up_speed")
 
 
 @pytest.mark.parametrize("name", LAB_SCENARIOS)
@@ -42,7 +43,13 @@ def test_each_lab_scenarios_asmc_table_is_derived_from_the_one_source(name):
     """The [asmc] tables of cosim/scenarios/lab-*.toml stay written out for a user to read and
     change, but their values are AsmcLabParams' defaults (controller/asmc_lab.py, the one source of
     the lab set), by one of its two lists of names: LAB_FIELDS or ESTIMATOR_FIELDS, in order."""
-    table = scn.load(name).per_controller["asmc"]
+    sc = scn.load(name)
+    table = dict(sc.per_controller["asmc"])
+    if sc.plant.get("tyre_model"):
+        # on tyres the lab set is told the floor too (controller/traction.py): the floor's mu as
+        # the plant has it outside any patch, and the catch-up limit of its sliding surface
+        grip = {k: table.pop(k) for k in GRIP_FIELDS}
+        assert grip["grip_mu"] == sc.plant["mu_R"] == sc.plant["mu_L"] and grip["catch_up_speed"] > 0.0
     names = tuple(table)
     assert names in (LAB_FIELDS, ESTIMATOR_FIELDS), names
     want = lab_set(names)

@@ -60,12 +60,7 @@ def test_accel_limits_lesser_of_motors_and_grip():
 
 def test_surface_limit_caps_the_approach_speed():
     from controller.asmc import AsmcParams
-    from dataclasses import dataclass
-
-    @dataclass(frozen=True)
-    class Lab(tr.SurfaceParams, AsmcParams):
-        pass
-    lim = tr.SurfaceLimit(Lab(catch_up_speed=1.5, k1=10.0, k2=5.0))
+    lim = tr.SurfaceLimit(AsmcParams(catch_up_speed=1.5, k1=10.0, k2=5.0))
     assert lim.e_max == pytest.approx(0.75, rel=1e-12)       # k1 e_max / k2 = 1.5 m/s
     assert lim.limit((0.3, -0.4)) == (0.3, -0.4)
     out = lim.limit((3.0, -4.0))
