@@ -2,8 +2,9 @@
 
 Not in the paper: its robot rolls whatever the torque.  A tyre gives at most mu N of
 force; a motor that asks more spins its wheel, and a spinning wheel gives mu N of sliding
-friction whatever the torque.  The parts, each chosen at construction (``traction_parts``)
-so that a controller without them runs its old code path:
+friction whatever the torque.  The parts, each chosen at construction (``traction_control`` for
+the baselines, controller/asmc_traction.py for the ASMC) so that a controller without them
+runs its old code path:
 
 - ``GripLimit``: never demand more traction than the tyres have.  The forces the torques
   ask of the tyres under rolling, from the nominal model of eq (3):
