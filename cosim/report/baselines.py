@@ -83,6 +83,15 @@ def table_lines(table: List[dict], top: int) -> List[str]:
             + ["| " + " | ".join(_cell(r[c]) for c in cols) + " |" for r in table[:top]])
 
 
+def _relative(spec: str) -> str:
+    """A study's spec as the document names it: relative to the checkout when inside it (the
+    sweep records the absolute path it was given)."""
+    try:
+        return Path(spec).resolve().relative_to(br.ROOT).as_posix()
+    except (ValueError, OSError):
+        return spec
+
+
 def grip_best(runs: Path) -> Dict[str, Optional[Dict]]:
     """Each grip-tuning study's best draw (cosim/report/baselines_grip.py), None where not run."""
     out: Dict[str, Optional[Dict]] = {}
@@ -143,7 +152,7 @@ def tuning_lines(rows: Sequence[Dict], runs: Path, top: int = 3) -> List[str]:
         out.append(f"| {label} | `{name}` | {', '.join(gains)} | {cur['err']:.4f} / {cur['ripple']:.2f} / "
                    f"{cur['J']:.2f} | {b['err10_mean']:.4f} / {b['ripple_mean']:.2f} / {b['score']:.2f} | {best} "
                    f"| {verdict}{f'; {failed} draws failed' if failed else ''} |")
-        details += [f"**{name}** (`{study['spec']}`, `{ctrl}`): {len(table)} draws x "
+        details += [f"**{name}** (`{_relative(study['spec'])}`, `{ctrl}`): {len(table)} draws x "
                     f"{len(srows) // max(len(table), 1)} noise seeds, "
                     f"{sum(r['status'] == 'ok' for r in srows)} of {len(srows)} cases ok; best {top}:", ""]
         details += table_lines(table, top) + [""]
