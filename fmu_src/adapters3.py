@@ -59,6 +59,7 @@ class Fmi3Glue:
         else:
             self._t = float(value)
             self._start_known = True
+            self._init_stale = True       # outputs read in Initialization Mode are at this time
 
     def _variable(self, kind, causality, name, doc, getter, setter):
         return {INTEGER: Int32, STRING: String}.get(kind, Float64)(

@@ -51,8 +51,37 @@ class Status:
             self._error(f"enterInitializationMode called in {_PHASE_NAMES[self._phase]}")
             return
         self._phase = INITIALIZATION
+        self._init_outputs()
+
+    # --- outputs in Initialization Mode ---------------------------------------------
+    # FMI 2.0 section 4.2.4 and FMI 3.0 section 4.2.2: an output listed as an initial unknown
+    # can be read in Initialization Mode, and holds what the parameters, the start time and
+    # the inputs set so far give.  So a read there builds the model first (once per change),
+    # as exitInitializationMode will, and reads its outputs at the start time: the plant's
+    # from its initial state (the measured ones through the sensor model), the generator's
+    # the reference at the start time, a controller's what it holds before its first step.
+    # The getter is swapped for the mode, so the running path has no test of it.
+    def _init_outputs(self) -> None:
+        self._init_stale = True
+        self._get_reals = self._get_reals_in_init     # an instance attribute: Initialization Mode only
+
+    def _running_outputs(self) -> None:
+        self.__dict__.pop("_get_reals", None)
+
+    def _get_reals_in_init(self, vrs):
+        if self._init_stale and any(vr in self._out_index for vr in vrs):
+            try:
+                msg = self._make_model()
+            except Exception as exc:  # noqa: BLE001
+                msg = f"the model cannot be built: {exc!r}"
+            if msg:
+                self._error(f"get{self.REAL_TYPE} of outputs in initialization mode: {msg}")
+            else:
+                self._init_stale = False
+        return type(self)._get_reals(self, vrs)
 
     def exit_initialization_mode(self):
+        self._running_outputs()
         try:
             if self._phase != INITIALIZATION:
                 self._error(f"exitInitializationMode called in {_PHASE_NAMES[self._phase]}")
@@ -102,6 +131,7 @@ class Status:
         if self._phase == TERMINATED:
             self._error("terminate called in terminated: ignored (FMI allows it once)")
         self._phase = TERMINATED
+        self._running_outputs()
 
     # --- FMU state: every variable plus the model's internal state ------------------
     def _get_fmu_state(self):
@@ -122,6 +152,10 @@ class Status:
             self._u = [float(v) for v in state["u"]]
             self._t = float(state["t"])
             self._phase = int(state["phase"])
+            if self._phase == INITIALIZATION:
+                self._init_outputs()
+            else:
+                self._running_outputs()
             if self._phase == RUNNING:
                 msg = self._make_model()
                 if msg:

@@ -12,7 +12,10 @@
  *     (RTLD_GLOBAL, so that the wrapper's Python symbols resolve) and gives the
  *     interpreter its home (see ensure_python); in a Python host it uses the host's
  *     interpreter, after checking it is the minor version the FMU was built with;
- *   - returns fmi2Error for a call during which the model logged an error;
+ *   - returns fmi2Error for a call during which the model logged an error, whatever the
+ *     host's loggingOn and categories: the wrapper drops messages when logging is off, so
+ *     the shim runs it with logging on and all categories, and filters what reaches the
+ *     host itself (errors always; other messages as loggingOn and the categories say);
  *   - after a fatal status, answers every call with fmi2Error and a log message
  *     instead of calling into the freed instance.
  * Built by fmu_src/build.py with the machine's C compiler (Linux), which passes the
@@ -56,6 +59,7 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 #define EXPORT __attribute__((visibility("default")))
+#define MAX_CATEGORIES 16
 
 typedef struct {
     fmi2Component inner;
@@ -64,6 +68,9 @@ typedef struct {
     char name[256];
     int worst;                   /* worst status logged during the current call */
     int dead;                    /* the wrapper returned fatal: never call it again */
+    int logging_on;              /* the host's loggingOn (fmi2Instantiate, fmi2SetDebugLogging) */
+    size_t n_cats;               /* the host's categories; 0: all */
+    char cats[MAX_CATEGORIES][64];
 } Shim;
 
 static int live = 0; /* instances not yet freed */
@@ -84,6 +91,16 @@ static void log_text(const fmi2CallbackFunctions *cb, fmi2String instance, fmi2S
                esc);
 }
 
+/* Whether the host wants a message: an error always (the status says it too), any other
+   as the host's loggingOn and categories say (FMI 2.0 section 2.1.5). */
+static int category_on(const Shim *s, fmi2Status status, fmi2String category) {
+    if (status >= fmi2Error) return 1;
+    if (!s->logging_on) return 0;
+    if (s->n_cats == 0) return 1;
+    for (size_t i = 0; i < s->n_cats; i++)
+        if (!strcmp(s->cats[i], "logAll") || (category && !strcmp(s->cats[i], category))) return 1;
+    return 0;
+}
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
                         fmi2String category, fmi2String message, ...) {
     Shim *s = (Shim *)env;
@@ -93,7 +110,7 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2S
     vsnprintf(buf, sizeof(buf), message ? message : "", ap);
     va_end(ap);
     if (status > s->worst) s->worst = status;
-    if (!s->user.logger) return;
+    if (!s->user.logger || !category_on(s, status, category)) return;
     /* pass the text as the format itself (with % doubled) so that a host that cannot read
        variadic arguments, such as a ctypes callback, still gets the message */
     char esc[16384];
@@ -172,7 +189,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     s->mine.logger = shim_logger;
     s->mine.componentEnvironment = s;
     snprintf(s->name, sizeof(s->name), "%s", name ? name : "");
-    s->inner = f(name, type, guid, resources, &s->mine, visible, loggingOn);
+    s->logging_on = loggingOn != 0;
+    s->inner = f(name, type, guid, resources, &s->mine, visible, 1);
     if (!s->inner) {
         free(s);
         return NULL;
@@ -202,8 +220,27 @@ EXPORT void fmi2FreeInstance(fmi2Component c) {
     }
 }
 
+/* The host's settings are kept here; the wrapper keeps logging everything (see the top). */
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
-    GUARD(c) FORWARD(fmi2SetDebugLogging, (fmi2Component, fmi2Boolean, size_t, const fmi2String *), on, n, cats)
+    GUARD(c)
+    if (n && !cats) {
+        say(s, fmi2Error, "fmi2SetDebugLogging: categories in a NULL array");
+        return fmi2Error;
+    }
+    if (n > MAX_CATEGORIES) {
+        say(s, fmi2Error, "fmi2SetDebugLogging: more categories than this FMU has");
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < n; i++) {
+        if (!cats[i] || strlen(cats[i]) >= sizeof(s->cats[i])) {
+            say(s, fmi2Error, "fmi2SetDebugLogging: a category that is NULL or not one of this FMU's");
+            return fmi2Error;
+        }
+    }
+    s->logging_on = on != 0;
+    s->n_cats = on ? n : 0;
+    for (size_t i = 0; i < s->n_cats; i++) snprintf(s->cats[i], sizeof(s->cats[i]), "%s", cats[i]);
+    FORWARD(fmi2SetDebugLogging, (fmi2Component, fmi2Boolean, size_t, const fmi2String *), 1, 0, NULL)
 }
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real start,
                                       fmi2Boolean stopDef, fmi2Real stop) {

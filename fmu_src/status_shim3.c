@@ -4,7 +4,10 @@
  * sources pythonfmu-export/src/cppfmu/fmi_functions.cpp and pythonfmu/PySlaveInstance.cpp):
  *   - every call but fmi3DoStep returns fmi3OK whatever the model logged, and doStep's
  *     False is fmi3Discard: the shim returns fmi3Error for a call during which the model
- *     logged an error;
+ *     logged an error, whatever the host's loggingOn and categories (the wrapper drops
+ *     messages of categories the host did not ask for: the shim runs it with logging on
+ *     and all categories, and filters what reaches the host itself: errors always, other
+ *     messages as loggingOn and the categories say);
  *   - a Python exception is fmi3Fatal and releases the Python instance (later calls would
  *     crash): after a fatal status the shim answers every call with fmi3Error;
  *   - fmi3DoStep leaves eventHandlingNeeded and earlyReturn unset (and terminateSimulation
@@ -14,6 +17,7 @@
  *     (fmi3GetInt8, fmi3GetClock, ...: "function ... not implemented"), which aborts the
  *     host: the shim answers every call outside co-simulation with Float64 and Int32
  *     variables (REFUSE below) with fmi3Error and a message, without calling the wrapper;
+ *     but a get or set of no value reference, of any type, is fmi3OK (it asks nothing);
  *   - the wrapper reads nValues values whatever nValueReferences says (a get with more
  *     values than references reads past the end of the model's list): every variable
  *     here is a scalar, so the shim refuses nValues != nValueReferences.
@@ -29,21 +33,37 @@
 #include "fmi_strings.h"
 #include "python_loader.h"
 
+#define MAX_CATEGORIES 16
+
 typedef struct {
     fmi3Instance inner;
     fmi3InstanceEnvironment env;  /* the host's */
     fmi3LogMessageCallback log;   /* the host's logger, may be NULL */
     int worst;                    /* worst status logged during the current call */
     int dead;                     /* the wrapper returned fatal: never call it again */
+    int logging_on;               /* the host's loggingOn (instantiate, fmi3SetDebugLogging) */
+    size_t n_cats;                /* the host's categories; 0: all */
+    char cats[MAX_CATEGORIES][64];
 } Shim;
 
 static int live = 0; /* instances not yet freed */
+
+/* Whether the host wants a message: an error always (the status says it too), any other
+   as the host's loggingOn and categories say. */
+static int category_on(const Shim *s, fmi3Status status, fmi3String category) {
+    if (status >= fmi3Error) return 1;
+    if (!s->logging_on) return 0;
+    if (s->n_cats == 0) return 1;
+    for (size_t i = 0; i < s->n_cats; i++)
+        if (!strcmp(s->cats[i], "logAll") || (category && !strcmp(s->cats[i], category))) return 1;
+    return 0;
+}
 
 static void shim_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
                         fmi3String message) {
     Shim *s = (Shim *)env;
     if ((int)status > s->worst) s->worst = status;
-    if (s->log) s->log(s->env, status, category, message);
+    if (s->log && category_on(s, status, category)) s->log(s->env, status, category, message);
 }
 
 static void say(Shim *s, fmi3Status status, const char *msg) {
@@ -129,7 +149,8 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     if (!s) return NULL;
     s->env = instanceEnvironment;
     s->log = logMessage;
-    s->inner = f(instanceName, instantiationToken, resourcePath, visible, loggingOn, eventModeUsed,
+    s->logging_on = loggingOn != 0;
+    s->inner = f(instanceName, instantiationToken, resourcePath, visible, fmi3True, eventModeUsed,
                  earlyReturnAllowed, requiredIntermediateVariables, nRequiredIntermediateVariables, s,
                  shim_logger, intermediateUpdate);
     if (!s->inner) {
@@ -181,9 +202,29 @@ void fmi3FreeInstance(fmi3Instance instance) {
     }
 }
 
+/* The host's settings are kept here; the wrapper keeps logging everything (see the top). */
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[]) {
-    FORWARD(fmi3SetDebugLogging, loggingOn, nCategories, categories)
+    GUARD
+    if (nCategories && !categories) {
+        say(s, fmi3Error, "fmi3SetDebugLogging: categories in a NULL array");
+        return fmi3Error;
+    }
+    if (nCategories > MAX_CATEGORIES) {
+        say(s, fmi3Error, "fmi3SetDebugLogging: more categories than this FMU has");
+        return fmi3Error;
+    }
+    for (size_t i = 0; i < nCategories; i++) {
+        if (!categories[i] || strlen(categories[i]) >= sizeof(s->cats[i])) {
+            say(s, fmi3Error, "fmi3SetDebugLogging: a category that is NULL or not one of this FMU's");
+            return fmi3Error;
+        }
+    }
+    s->logging_on = loggingOn != 0;
+    s->n_cats = loggingOn ? nCategories : 0;
+    for (size_t i = 0; i < s->n_cats; i++) snprintf(s->cats[i], sizeof(s->cats[i]), "%s", categories[i]);
+    INNER(fmi3SetDebugLogging)
+    return finish(s, f(s->inner, fmi3True, 0, NULL));
 }
 
 /* The wrapper drops the start time: hand it to the model as its independent variable
@@ -237,16 +278,26 @@ fmi3Status fmi3EnterStepMode(fmi3Instance instance) { REFUSE(fmi3EnterStepMode) 
     }
 #define NO_CHECK(fname)
 #define GETSET(T) GETSET_CHECKED(T, NO_CHECK)
+/* a get or set of no value reference of a type these FMUs have no variable of: fmi3OK, as
+   for the types they have (nothing is asked; hosts such as PyFMI's master make the call) */
+#define NOTHING_ASKED                                                                              \
+    if (nValueReferences == 0 && nValues == 0) {                                                   \
+        Shim *s0 = (Shim *)instance;                                                               \
+        if (!s0) return fmi3Error;                                                                 \
+        if (!s0->dead) return fmi3OK;                                                              \
+    }
 /* types the wrapper does not implement (it would throw): refused here */
 #define GETSET_REFUSED(T)                                                                          \
     fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],       \
                           size_t nValueReferences, fmi3##T values[], size_t nValues) {             \
-        (void)valueReferences, (void)nValueReferences, (void)values, (void)nValues;                \
+        (void)valueReferences, (void)values;                                                       \
+        NOTHING_ASKED                                                                              \
         REFUSE(fmi3Get##T)                                                                         \
     }                                                                                              \
     fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],       \
                           size_t nValueReferences, const fmi3##T values[], size_t nValues) {       \
-        (void)valueReferences, (void)nValueReferences, (void)values, (void)nValues;                \
+        (void)valueReferences, (void)values;                                                       \
+        NOTHING_ASKED                                                                              \
         REFUSE(fmi3Set##T)                                                                         \
     }
 GETSET_REFUSED(Float32)
@@ -264,19 +315,33 @@ GETSET_CHECKED(String, NO_BAD_STRING)
 
 fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                          size_t nValueReferences, size_t valueSizes[], fmi3Binary values[], size_t nValues) {
+    (void)valueReferences, (void)valueSizes, (void)values;
+    NOTHING_ASKED
     REFUSE(fmi3GetBinary)
 }
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                          size_t nValueReferences, const size_t valueSizes[], const fmi3Binary values[],
                          size_t nValues) {
+    (void)valueReferences, (void)valueSizes, (void)values;
+    NOTHING_ASKED
     REFUSE(fmi3SetBinary)
 }
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                         size_t nValueReferences, fmi3Clock values[]) {
+    (void)valueReferences, (void)values;
+    if (nValueReferences == 0) {
+        Shim *s0 = (Shim *)instance;
+        if (s0 && !s0->dead) return fmi3OK;
+    }
     REFUSE(fmi3GetClock)
 }
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                         size_t nValueReferences, const fmi3Clock values[]) {
+    (void)valueReferences, (void)values;
+    if (nValueReferences == 0) {
+        Shim *s0 = (Shim *)instance;
+        if (s0 && !s0->dead) return fmi3OK;
+    }
     REFUSE(fmi3SetClock)
 }
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference,

@@ -120,6 +120,7 @@ class VariableTable:
                         f"(value {value!r} ignored)")
             return
         self._par[name] = value
+        self._init_stale = True          # outputs read in Initialization Mode are made again
 
     def _set_input(self, i: int, value: float) -> None:
         self._u[i] = value
@@ -232,6 +233,8 @@ class VariableTable:
             self._error(f"set{kind} failed: {exc!r}")
 
     def _none_of(self, call: str, kind: str, vrs, fill):
-        """A getter (fill not None) or setter of a type this FMU has no variable of."""
-        self._error(f"{call}: this FMU has no {kind} variables (value references {list(vrs)})")
+        """A getter (fill not None) or setter of a type this FMU has no variable of: of no
+        value reference it is OK (it asks nothing; PyFMI's master makes that call), else an error."""
+        if len(vrs):
+            self._error(f"{call}: this FMU has no {kind} variables (value references {list(vrs)})")
         return None if fill is None else [fill] * len(vrs)

@@ -18,6 +18,15 @@ ONSET_DROP = 0
 ONSET_IMPULSE = 1
 ONSET_SMOOTH = 2
 
+# Event times (slip onset, disturbance start) hold within EVENT_TOL s per s (docs/paper-notes.md):
+# a host clock that sums its steps (1.9999999999998905 for 2.0) switches as an exact one does.
+EVENT_TOL = 1e-9
+
+
+def event_tol(t_event: float) -> float:
+    """The tolerance (s) within which a time counts as the event time t_event (s)."""
+    return EVENT_TOL * max(1.0, abs(t_event))
+
 # Order of Plant.outputs(); the FMU, the controllers' inputs and the recordings use these names.
 OUTPUT_NAMES = (
     "x", "y", "theta", "phi_R", "phi_L", "phi_dot_R", "phi_dot_L",
@@ -113,7 +122,7 @@ class WmrModel:
     __slots__ = ("p", "r", "b", "m11", "m12", "det", "beta", "q1", "q2", "c", "g",
                  "dist_on", "dist_t_on", "dist_bias_R", "dist_bias_L", "dist_amp_R", "dist_amp_L", "dist_freq",
                  "slip_on", "slip_t_on", "slip_amp_R", "slip_amp_L", "slip_freq", "eta_dot_slip",
-                 "slip_smooth", "slip_ramp_time")
+                 "slip_smooth", "slip_ramp_time", "dist_t_switch", "slip_t_switch", "slip_t_due")
 
     def __init__(self, p: PlantParams):
         self.p = p
@@ -144,6 +153,10 @@ class WmrModel:
         self.eta_dot_slip: float = p.eta_dot_slip
         self.slip_smooth: bool = p.slip_onset == ONSET_SMOOTH
         self.slip_ramp_time: float = p.slip_ramp_time
+        # on from t_on - tol; the onset impulse in the first substep ending after t_on + tol
+        self.dist_t_switch: float = p.dist_t_on - event_tol(p.dist_t_on)
+        self.slip_t_switch: float = p.slip_t_on - event_tol(p.slip_t_on)
+        self.slip_t_due: float = p.slip_t_on + event_tol(p.slip_t_on)
 
     def solve_m(self, f_r: float, f_l: float) -> Pair:
         """M^-1 [f_r, f_l] for the symmetric M of eq (3)."""
@@ -152,7 +165,7 @@ class WmrModel:
 
     def disturbance(self, t: float) -> Pair:
         """Input disturbance tau_d of eq (27), N.m."""
-        if not self.dist_on or t < self.dist_t_on:
+        if not self.dist_on or t < self.dist_t_switch:
             return 0.0, 0.0
         w = self.dist_freq * t
         return self.dist_bias_R + self.dist_amp_R * math.sin(w), self.dist_bias_L + self.dist_amp_L * math.cos(w)
@@ -163,7 +176,7 @@ class WmrModel:
         Returns (gamma_dot_R, gamma_dot_L, eta_dot) in m/s and
         (gamma_ddot_R, gamma_ddot_L, eta_ddot) in m/s2.
         """
-        if not self.slip_on or t < self.slip_t_on:
+        if not self.slip_on or t < self.slip_t_switch:
             return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         w = self.slip_freq
         sw, cw = math.sin(w * t), math.cos(w * t)
@@ -304,7 +317,7 @@ class Plant:
         self.state = (p.x0, p.y0, p.theta0, 0.0, 0.0, 0.0, 0.0)
         self.tau = (0.0, 0.0)        # applied torques (N.m): held input, or the lag states
         # the onset impulse (notes item 7) is applied once, when a substep first reaches slip_t_on
-        self.impulse_done = not (p.slip_on and p.slip_onset == ONSET_IMPULSE) or t0 > p.slip_t_on
+        self.impulse_done = not (p.slip_on and p.slip_onset == ONSET_IMPULSE) or t0 > self.model.slip_t_due
         truth = self._truth()
         self.sensors.reset(truth)
         self.t_sample = t0
@@ -338,7 +351,7 @@ class Plant:
         s = self.state
         for i in range(n):
             ti = t + i * dt
-            if not self.impulse_done and ti + dt > p.slip_t_on:
+            if not self.impulse_done and ti + dt > self.model.slip_t_due:
                 self.state = s
                 self._apply_impulse()
                 s = self.state
@@ -360,7 +373,7 @@ class Plant:
             s = s + self.tau
         for i in range(n):
             ti = t + i * dt
-            if not self.impulse_done and ti + dt > p.slip_t_on:
+            if not self.impulse_done and ti + dt > self.model.slip_t_due:
                 self.state = _body(s)
                 self._apply_impulse()
                 s = self.state + s[7:]

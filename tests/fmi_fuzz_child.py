@@ -7,10 +7,11 @@ this process, not pytest.
     python tests/fmi_fuzz_child.py JOB.json --record OPS   # also write the calls as tests/c_host/host.c's
                                                            # op list OPS, and what they returned to OPS.json
 
-Sequence k comes from random.Random(f"{seed}:{k}"): it replays alone.  Each sequence
-instantiates (loggingOn), then makes 1-40 calls drawn from: the lifecycle in any order
-(setup, enter, exit, terminate twice, reset, free and instantiate again), set/get of every
-type with known, unknown and mixed value references, NaN, inf and 1e308 values, wrong array
+Sequence k comes from random.Random(f"{seed}:{k}"): it replays alone.  Each instance is made
+with loggingOn or without (half each, from an RNG of its own, so the calls are those of before
+logging off was added: an error is an error whatever the logging).  Each sequence makes
+1-40 calls drawn from: the lifecycle in any order (setup, enter, exit, terminate twice,
+reset, free and instantiate again), set/get of every type with known, unknown and mixed value references, NaN, inf and 1e308 values, wrong array
 lengths where the API takes them (FMI 3.0 nValues), doStep at right and wrong times with
 zero, negative, denormal, huge and non-finite step sizes, FMU states (get, set, free,
 serialize, deserialize a cut copy), String values (where the FMU has a String variable: the
@@ -120,7 +121,7 @@ class Host:
         s.instanceName = name
         return s
 
-    def instantiate(self):
+    def instantiate(self, logging_on: bool = True):
         self.n_inst += 1
         name = f"{self.mid}_{self.n_inst}"
         s = self._slave(name)
@@ -134,12 +135,12 @@ class Host:
             cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
             cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
             s._wmr_cb = cb
-            s.instantiate(callbacks=cb, loggingOn=True)
+            s.instantiate(callbacks=cb, loggingOn=logging_on)
         else:
             from fmpy.fmi3 import fmi3LogMessageCallback
             s._wmr_logger = fmi3LogMessageCallback(lambda env, st, cat, msg: self.messages.append(
                 (int(st), (msg or b"").decode("utf-8", "replace"))))
-            s.instantiate(loggingOn=True, logMessage=s._wmr_logger)
+            s.instantiate(loggingOn=logging_on, logMessage=s._wmr_logger)
         if not s.component:
             raise RuntimeError(f"instantiate returned NULL: {self.messages[-3:]}")
         return Inst(self, s)
@@ -228,10 +229,12 @@ class Runner:
 
     # --- one sequence ---------------------------------------------------------------------------
     def new_inst(self, insts):
-        inst = self.h.instantiate()
+        # loggingOn from an RNG of its own, so that the calls of every sequence stay as they were
+        on = self.log_rng.random() < 0.5
+        inst = self.h.instantiate(logging_on=on)
         inst.slot = len(insts)
         insts.append(inst)
-        self._line("inst")
+        self._line("inst" if on else "inst 0")
         return inst
 
     def free(self, inst):
@@ -241,6 +244,7 @@ class Runner:
     def sequence(self, seq: int, seed):
         h = self.h
         rng = random.Random(f"{seed}:{seq}")
+        self.log_rng = random.Random(f"{seed}:{seq}:loggingOn")
         self.n_states = 0
         if self.rec is not None:
             self.rec.append({"seq": seq})
@@ -390,8 +394,12 @@ class Runner:
                 entry["vals"] = [float(x) for x in out[:n_vals]]
             typed = set(h.reals if op == "getr" else h.ints) | ({h.time_vr} if op == "getr" and fmi3 else set())
             bad = not _known(vrs, typed) or (fmi3 and n_vals != len(vrs))
+            # outputs read in initialization mode come from the parameters set so far: an error,
+            # saying so, where those cannot make a model (a wild value set before)
+            unbuildable = (ph in ("init", "init?") and any(v in h.outputs for v in vrs) and
+                           any("of outputs in initialization mode" in m for _, m in h.messages[n0:]))
             self.check(seq, f"{name}({vrs}, n={n_vals})", st, n0, must_fail=bad,
-                       must_ok=not bad and inst.phase != "dead")
+                       must_ok=not bad and inst.phase != "dead" and not unbuildable)
         elif op == "seti":
             pool = h.ints or h.reals
             vrs = _vr_list(h, rng, pool)

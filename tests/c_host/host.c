@@ -42,7 +42,7 @@
  *
  *   seq K                     a new sequence: slots and states start empty
  *   reload                    dlclose the library and load it again (no instance alive)
- *   inst                      instantiate (loggingOn) into the next slot
+ *   inst [ON]                 instantiate (loggingOn = ON, default 1) into the next slot
  *   free S                    freeInstance
  *   setup S T0 | enter S T0 | exit S | term S | reset S     (FMI 3.0 enter takes T0)
  *   setr S NV N VR.. V..      setReal / setFloat64 (values: strtod, so nan, inf, 1e+308)
@@ -406,11 +406,13 @@ static void say_status(int st) { printf(" %d:%ld", st, n_log - mark); mark = n_l
 
 static void ops_instantiate(void) {
     void *x;
+    char *on = strtok(NULL, " ");   /* optional: loggingOn, 1 when left out */
+    int logging = on ? atoi(on) != 0 : 1;
     if (n_slot == MAXSLOT) die(2, "too many instances in one sequence");
     if (fmi == 2)
-        x = f2.instantiate(inst_name, fmi2CoSimulation, guid, resources, &cb, fmi2False, fmi2True);
+        x = f2.instantiate(inst_name, fmi2CoSimulation, guid, resources, &cb, fmi2False, logging);
     else
-        x = f3.instantiate(inst_name, guid, resources, false, true, false, false, NULL, 0, NULL, logger3, NULL);
+        x = f3.instantiate(inst_name, guid, resources, false, logging, false, false, NULL, 0, NULL, logger3, NULL);
     if (!x) die(4, "op line %ld: instantiate returned NULL", op_line);
     slot[n_slot++] = x;
     printf("inst");
