@@ -321,3 +321,21 @@ def test_event_times_hold_within_the_tolerance_and_not_beyond():
     m = WmrModel(PlantParams())
     assert m.slips(2.0 - 1e-13)[2] == 0.2 and m.slips(2.0 - 1e-8)[2] == 0.0
     assert event_tol(2.0) == 2e-9 and event_tol(0.0) == 1e-9
+
+
+def test_a_running_sum_clock_moves_a_path_with_stops_by_no_more_than_its_drift():
+    """A waypoint path with a reversal, a sharp turn and a flagged stop (tests/test_paths.py's
+    SPIN), sampled at the summed clock's times: each sample differs from the exact time's by at
+    most the clock's drift times the speed limit (1 m/s, 1 rad/s) + 1e-14, segment boundaries
+    and stops included (septic steps: no switch to tolerate).  The drift reaches 8.5e-12 s."""
+    p = cpaths.ReferenceParams(curve=cpaths.PATH)
+    path = cpaths.make_path(p, waypoints=[[0, 0], [3, 0], [0, 0.4], [2, 2, 1], [2, 4]])
+    t, worst, drift = 0.0, 0.0, 0.0
+    for k in range(int(path.t_end / H) + 1000):
+        a, b = path.sample_full(k * H), path.sample_full(t)
+        d = max(abs(a[0] - b[0]), abs(a[1] - b[1]), abs(a[8] - b[8]))
+        worst = max(worst, d / (1.01 * max(p.v_max, p.omega_max) * abs(t - k * H) + 1e-14))
+        drift = max(drift, abs(t - k * H))
+        t += H
+    assert path.t_end > 20.0 and len(path.segments) > 5 and drift > 5e-12
+    assert worst <= 1.0, worst
