@@ -395,9 +395,11 @@ class Runner:
             typed = set(h.reals if op == "getr" else h.ints) | ({h.time_vr} if op == "getr" and fmi3 else set())
             bad = not _known(vrs, typed) or (fmi3 and n_vals != len(vrs))
             # outputs read in initialization mode come from the parameters set so far: an error,
-            # saying so, where those cannot make a model (a wild value set before)
-            unbuildable = (ph in ("init", "init?") and any(v in h.outputs for v in vrs) and
-                           any("of outputs in initialization mode" in m for _, m in h.messages[n0:]))
+            # saying so, where those cannot make a model (a wild value set before; also in a
+            # phase the host only guesses, "?" after a reset)
+            unbuildable = (ph not in ("instantiated", "running", "terminated")
+                           and any(v in h.outputs for v in vrs)
+                           and any("of outputs in initialization mode" in m for _, m in h.messages[n0:]))
             self.check(seq, f"{name}({vrs}, n={n_vals})", st, n0, must_fail=bad,
                        must_ok=not bad and inst.phase != "dead" and not unbuildable)
         elif op == "seti":
