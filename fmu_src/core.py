@@ -54,6 +54,7 @@ class AdapterCore(Status, VariableTable, Description):
         self._phase = INSTANTIATED
         self._t = 0.0
         self._init_stale = True           # fmu_src/status.py: outputs in Initialization Mode
+        self._start_clock()
         self._init_variables()
         self._declare_extra()
         # the bundled package's __init__ of a --compiled build says whether its compiled models loaded

@@ -92,6 +92,7 @@ class Status:
                 self._error(msg)
                 self._phase = FAILED
                 return
+            self._start_clock()
             self._phase = RUNNING
         except Exception as exc:  # noqa: BLE001
             self._error(f"exitInitializationMode failed: {exc!r}")
@@ -115,7 +116,7 @@ class Status:
                     if not math.isfinite(v):
                         self._error(f"input {name} = {v!r} at t = {current_time!r} s is not finite")
                         return False
-            msg = self._step(current_time, step_size)
+            msg = self._step(self._clock(current_time, step_size), step_size)
             if msg:
                 self._error(f"at t = {current_time!r} s: {msg}")
                 self._phase = FAILED
@@ -127,6 +128,33 @@ class Status:
             self._phase = FAILED
             return False
 
+    # --- the model's clock ------------------------------------------------------------
+    # A host may pass the time as a running sum of its steps (ecos: 2000 steps of 1 ms sum to
+    # 1.9999999999998905 s), which drifts off t0 + k h by ~1e-12 s over 20 s; the slips and the
+    # reference, evaluated at that time, then move the run by 5e-12 m.  The model steps from
+    # the grid t0 + n h of the host's first time and step instead, once the host's time is more
+    # than _GRID_ULPS ulp off it; our masters' times (t0 + k h; a multirate unit's k a multiple
+    # of its period) are within 2 ulp of it, so they are used as they come, bit for bit.  A
+    # step of another size ends the grid: from then on the host's time, as it comes.
+    _GRID_ULPS = 8.0
+
+    def _start_clock(self) -> None:
+        self._grid_t0, self._grid_h, self._grid_n = 0.0, 0.0, -1     # no step yet
+
+    def _clock(self, t: float, h: float) -> float:
+        n = self._grid_n
+        if n > 0 and h == self._grid_h:
+            self._grid_n = n + 1
+            g = self._grid_t0 + n * h
+            if t == g or abs(t - g) <= self._GRID_ULPS * math.ulp(g):
+                return t
+            return g
+        if n < 0:
+            self._grid_t0, self._grid_h, self._grid_n = t, h, 1
+        elif n > 0:
+            self._grid_n = 0                    # another step size: the host's time from now on
+        return t
+
     def terminate(self):
         if self._phase == TERMINATED:
             self._error("terminate called in terminated: ignored (FMI allows it once)")
@@ -137,14 +165,15 @@ class Status:
     def _get_fmu_state(self):
         try:
             return {"phase": self._phase, "t": self._t, "par": dict(self._par), "u": list(self._u),
-                    "y": list(self._y), "model": self._model_state() if self._phase == RUNNING else None}
+                    "y": list(self._y), "model": self._model_state() if self._phase == RUNNING else None,
+                    "clock": [self._grid_t0, self._grid_h, self._grid_n]}
         except Exception as exc:  # noqa: BLE001
             self._error(f"getFMUstate failed: {exc!r}")
             return {}
 
     def _set_fmu_state(self, state):
         try:
-            keys = {"phase", "t", "par", "u", "y", "model"}
+            keys = {"phase", "t", "par", "u", "y", "model", "clock"}
             if not isinstance(state, dict) or set(state) != keys:
                 self._error("setFMUstate: the state does not come from this FMU")
                 return
@@ -152,6 +181,8 @@ class Status:
             self._u = [float(v) for v in state["u"]]
             self._t = float(state["t"])
             self._phase = int(state["phase"])
+            t0, h, n = state["clock"]
+            self._grid_t0, self._grid_h, self._grid_n = float(t0), float(h), int(n)
             if self._phase == INITIALIZATION:
                 self._init_outputs()
             else:

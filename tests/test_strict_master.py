@@ -6,7 +6,7 @@ Mode and passes them on (the first doStep runs on them: no exchange before it), 
 calls of no value reference that a generic master makes for every type.  Then it steps in
 the Jacobi order, exchanging after each step, with the time t_k = k h or, in the variant, as a
 running sum t += h (ecos does so).  Checked against our Jacobi master (cosim/engine/master.py)
-on the paper circle (case 1): within 1e-9 m over 20 s, and within 1e-11 m with the summed
+on the paper circle (case 1): within 1e-9 m over 20 s, and within 1e-12 m with the summed
 clock.  And each of the issue's four defects on its own: outputs in Initialization Mode, empty
 calls, a status that does not depend on logging, event times against a tolerance.
 """
@@ -188,16 +188,16 @@ def ours_20s(built):
 @pytest.mark.slow
 @pytest.mark.parametrize("summed", [False, True], ids=["exact-clock", "running-sum-clock"])
 def test_strict_master_runs_the_paper_circle_like_our_jacobi_master(built, ours_20s, tmp_path, summed):
-    """20 s of case 1: within 1e-9 m (rad) of our master.  With the summed clock (2.0 s is
-    1.9999999999998905) the slip onset at 2 s switches in the same step; what is left is the
-    summed clock's own error, 1.5e-12 s by 20 s, on a reference that moves 1.6 m/s: 5e-12 m
-    (rad), so 1e-11 m, not the 1e-12 m issue 33 hoped for (docs/paper-notes.md).  Before the
-    fixes: 11 m off (the controller's first step ran on the zeros read in Initialization
-    Mode), and 1e-4 m from the late switch with the summed clock."""
+    """20 s of case 1: within 1e-9 m (rad) of our master (equal, in fact); with the summed clock
+    (2.0 s is 1.9999999999998905) within 1e-12 m: the slip onset at 2 s switches in the same
+    step, and once the summed clock is off the grid t0 + k h by more than 8 ulp the FMUs step
+    from the grid (fmu_src/status.py _clock; 4e-14 m apart).  Before the fixes: 145 m off
+    (the controller's first step ran on the zeros read in Initialization Mode), and 1e-4 m
+    from the late switch with the summed clock."""
     mine, empty = strict_run(built, tmp_path, 2, 20_000, summed)
     assert set(empty.values()) == {OK}, {k: v for k, v in empty.items() if v != OK}
     diff = np.abs(mine - ours_20s)
-    assert diff.max() <= (1e-11 if summed else 1e-9), f"{diff.max():.3g} at row {diff.argmax() // 3}"
+    assert diff.max() <= (1e-12 if summed else 1e-9), f"{diff.max():.3g} at row {diff.argmax() // 3}"
     assert np.ptp(ours_20s[:, 0]) > 5.0          # the robot went round: the comparison means something
     if summed:
         t = 0.0
@@ -339,3 +339,18 @@ def test_a_running_sum_clock_moves_a_path_with_stops_by_no_more_than_its_drift()
         t += H
     assert path.t_end > 20.0 and len(path.segments) > 5 and drift > 5e-12
     assert worst <= 1.0, worst
+
+
+def test_our_masters_times_are_within_two_ulp_of_each_units_grid():
+    """cosim/engine/master.py steps a unit of period every * h at t = t0 + k h (k a multiple of
+    every) with a step of every * h: within 2 ulp of the unit's grid t0 + n (every h), so the
+    FMUs' clock (fmu_src/status.py, 8 ulp) uses those times as they come: runs stay bit for bit."""
+    worst = 0.0
+    for h in (1e-3, 2e-3, 5e-4, 1e-2):
+        for every in (1, 3, 5, 20):
+            for t0 in (0.0, 0.1, 1.5):
+                step = every * h
+                for n in range(1, int(20.0 / step)):
+                    g = t0 + n * step
+                    worst = max(worst, abs(t0 + (n * every) * h - g) / math.ulp(g))
+    assert 0.0 < worst <= 2.0
