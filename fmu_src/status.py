@@ -1,5 +1,6 @@
 """The status of an FMU instance: its phase in the FMI state machine, the calls that move
-it, its saved state (get/set FMU state), and the log through which errors reach the host.
+it, the outputs read in Initialization Mode, the model's clock, its saved state (get/set FMU
+state), and the log through which errors reach the host.
 
 No call raises into the wrapper (fmu_src/core.py's docstring says why): an error is logged
 with status error (``_error``), and the FMU's binary, the status shim (fmu_src/status_shim.c,

@@ -258,7 +258,8 @@ def test_outputs_in_initialization_mode_are_those_after_it(built, tmp_path, fmi,
 def test_every_get_and_set_of_no_value_reference_is_ok(built, tmp_path, fmi, model):
     """In every mode, for every type of the version: OK (logging on, so that an error shows
     whatever the shim does with logging off).  Before the fix: Error for each type the FMU has
-    no variable of (FMI 2.0 Boolean, and String but on the ReferenceGenerator; FMI 3.0 all ten)."""
+    no variable of (FMI 2.0 Boolean, and String but on the ReferenceGenerator; FMI 3.0 every
+    type but Float64 and Int32, and String but on the ReferenceGenerator)."""
     u = Unit(_fmu_dir(built, fmi) / f"{model}.fmu", tmp_path, "u", logging_on=True)
     try:
         before = u.empty_calls()
