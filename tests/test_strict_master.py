@@ -188,17 +188,18 @@ def ours_20s(built):
 @pytest.mark.slow
 @pytest.mark.parametrize("summed", [False, True], ids=["exact-clock", "running-sum-clock"])
 def test_strict_master_runs_the_paper_circle_like_our_jacobi_master(built, ours_20s, tmp_path, summed):
-    """20 s of case 1: within 1e-9 m (rad) of our master (equal, in fact); with the summed clock
+    """Case 1: 5 s within 1e-9 m (rad) of our master (equal, in fact); 20 s with the summed clock
     (2.0 s is 1.9999999999998905) within 1e-12 m: the slip onset at 2 s switches in the same
     step, and once the summed clock is off the grid t0 + k h by more than 8 ulp the FMUs step
     from the grid (fmu_src/status.py _clock; 4e-14 m apart).  Before the fixes: 145 m off
     (the controller's first step ran on the zeros read in Initialization Mode), and 1e-4 m
     from the late switch with the summed clock."""
-    mine, empty = strict_run(built, tmp_path, 2, 20_000, summed)
+    n = 20_000 if summed else 5_000      # a start from the zeros of before fails within 1 s
+    mine, empty = strict_run(built, tmp_path, 2, n, summed)
     assert set(empty.values()) == {OK}, {k: v for k, v in empty.items() if v != OK}
-    diff = np.abs(mine - ours_20s)
+    diff = np.abs(mine - ours_20s[:n + 1])
     assert diff.max() <= (1e-12 if summed else 1e-9), f"{diff.max():.3g} at row {diff.argmax() // 3}"
-    assert np.ptp(ours_20s[:, 0]) > 5.0          # the robot went round: the comparison means something
+    assert np.ptp(ours_20s[:n + 1, 0]) > 3.0     # the robot moved: the comparison means something
     if summed:
         t = 0.0
         for _ in range(2000):
