@@ -1,6 +1,6 @@
 """The import structure of docs/architecture.md, checked on the code: imports only go down
 the layers, no two modules import each other (directly or round a circle), and no module of
-cosim/ is over 400 lines.
+plant/, controller/, fmu_src/ or cosim/ is over 400 lines.
 
 Every ``import`` and ``from ... import`` counts, at module level, inside a function (a lazy
 import is still a dependency) or under ``if TYPE_CHECKING:`` (an annotation that names a module
@@ -160,9 +160,13 @@ def test_no_circles():
     assert circles(project_graph()) == []
 
 
-@pytest.mark.parametrize("path", sorted(p for top in ("cosim", "fmu_src") for p in (ROOT / top).rglob("*.py")),
+# every package of the tree (benchmarks/, tests/ and tools/ are scripts, not the product)
+SIZED = ("plant", "controller", "fmu_src", "cosim")
+
+
+@pytest.mark.parametrize("path", sorted(p for top in SIZED for p in (ROOT / top).rglob("*.py")),
                          ids=lambda p: str(p.relative_to(ROOT)))
-def test_no_module_of_cosim_or_fmu_src_is_over_400_lines(path):
+def test_no_module_is_over_400_lines(path):
     n = len(path.read_text().splitlines())
     assert n <= MAX_LINES, f"{path.relative_to(ROOT)} has {n} lines: split it by concern"
 

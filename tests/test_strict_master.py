@@ -319,7 +319,8 @@ def test_a_running_sum_clock_switches_the_slips_and_disturbance_in_the_same_step
 
 def test_event_times_hold_within_the_tolerance_and_not_beyond():
     """1e-9 s per s, at least 1e-9 s: 2 s - 1e-13 s is the onset; 2 s - 1e-8 s is before it."""
-    from plant.wmr import WmrModel, event_tol
+    from plant.disturbances import event_tol
+    from plant.wmr import WmrModel
     m = WmrModel(PlantParams())
     assert m.slips(2.0 - 1e-13)[2] == 0.2 and m.slips(2.0 - 1e-8)[2] == 0.0
     assert event_tol(2.0) == 2e-9 and event_tol(0.0) == 1e-9
