@@ -150,14 +150,14 @@ class Asmc:
             tau = part.limit(tau, self.tau, h, m)
         t2_next = self.windup.tau2_next(t2_next, tau_c, tau, tau1, hm, h)
         self.d2_hat, self.x2_used, self.tau1 = D2, x2, tau1
-        self._record(m, ref, x1, xi1, xi2, sv, tau)
+        self._record(m, ref, pP, x1, xi1, xi2, sv)
         self.tau2 = t2_next
         self.xi1, self.xi2 = self.d1.advance(h, xi1, xi2, x1, x1d, x2, x2d)
         self.source.advance(h, F, hm, tau)
         self.tau = tau
         return tau
 
-    def _record(self, m: Measurement, ref: Sample, x1: Pair, xi1: Pair, xi2: Pair, sv: Pair, tau: Pair) -> None:
+    def _record(self, m: Measurement, ref: Sample, pP: Pair, x1: Pair, xi1: Pair, xi2: Pair, sv: Pair) -> None:
         lam = self.lam
         dg = self.diag
         dg["e_x"], dg["e_y"] = ref[0] - m.x, ref[1] - m.y   # controller.common.tracking_error
@@ -167,12 +167,14 @@ class Asmc:
         dg["xi2_1"], dg["xi2_2"] = xi2
         dg["D1_1"], dg["D1_2"] = -lam * x1[0], -lam * x1[1]
         dg["tau2_1"], dg["tau2_2"] = self.tau2
+        # the P it used: a recording compares D1 with the truth's (cosim/record/layout.py D1_true)
+        dg["x_P"], dg["y_P"] = pP
 
 
 DIAG_NAMES = ("e_x", "e_y", "e_P_x", "e_P_y", "s_1", "s_2", "xi1_1", "xi1_2", "xi2_1", "xi2_2",
-              "D1_1", "D1_2", "tau2_1", "tau2_2")
+              "D1_1", "D1_2", "tau2_1", "tau2_2", "x_P", "y_P")
 DIAG_UNITS = ("m", "m", "m", "m", "m/s2", "m/s2", "m", "m", "m/s", "m/s", "m/s", "m/s",
-              "m/s2", "m/s2")
+              "m/s2", "m/s2", "m", "m")
 DIAG_DOCS = (
     "tracking error at M, x: reference minus M, world frame",
     "tracking error at M, y: reference minus M, world frame",
@@ -184,8 +186,10 @@ DIAG_DOCS = (
     "observer estimate xi1 of x1, eq (16), second component",
     "observer estimate xi2 of D1, eq (16), first component",
     "observer estimate xi2 of D1, eq (16), second component",
-    "true mismatched disturbance D1 = -lambda x1 (notes item 12), first component",
-    "true mismatched disturbance D1 = -lambda x1 (notes item 12), second component",
+    "mismatched disturbance D1 = -lambda x1 (notes item 12) of the controller's x1, first component",
+    "mismatched disturbance D1 = -lambda x1 (notes item 12) of the controller's x1, second component",
     "adaptive term tau2, eq (22), first component",
     "adaptive term tau2, eq (22), second component",
+    "position x of the control point P the law used (measured or estimated), world frame",
+    "position y of the control point P the law used (measured or estimated), world frame",
 )
