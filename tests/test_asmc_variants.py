@@ -526,3 +526,15 @@ def test_a_new_torque_limit_needs_no_change_to_the_step_and_the_anti_windup_sees
     Et = law.model.e_tau(hm, tb)
     assert law.tau2 == pytest.approx((Et[0] - law.tau1[0], Et[1] - law.tau1[1]), rel=1e-12)
     assert ref.tau2 != pytest.approx(law.tau2, rel=1e-3)        # without the limit, (22) as it is
+
+
+def test_d2_is_formed_only_where_a_part_reads_it():
+    """The paper's law (explicit switching, sensors) never forms D2 (NaN, read by nothing: no
+    output carries it); implicit switching reads the measured D2 = x2_dot - F - E tau_prev."""
+    m = Measurement(4.9, -3.0, 1.6, 0.1, 0.3, 0.05, 0.02, -0.01, 0.0, 2.0, 1.9)
+    paper, implicit = Asmc(), Asmc(AsmcParams(switching=1))
+    for law in (paper, implicit):
+        law.step(0.0, 0.001, m, BUILTIN[CIRCLE](0.0))
+    assert all(math.isnan(v) for v in paper.d2_hat)
+    assert all(math.isfinite(v) for v in paper.diag.values())
+    assert all(math.isfinite(v) for v in implicit.d2_hat) and max(map(abs, implicit.d2_hat)) > 1e-3
