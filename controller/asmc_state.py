@@ -70,8 +70,8 @@ def measured_x2_dot(aP: Pair, zp_ddot: Pair, x1d: Pair, lam: float) -> Pair:
 
 
 class Sensors(PointSource):
-    """P's position, velocity and acceleration from the pose, velocity and acceleration sensors
-    (the paper): rigid-body kinematics of the offset point."""
+    """P's position (m), velocity (m/s) and acceleration (m/s2) from the pose, velocity and
+    acceleration sensors (the paper): rigid-body kinematics of the offset point (notes item 9)."""
 
     def point(self, m: Measurement, c: float, s: float, hm: Quad, hinv: Quad, h: float,
               first: bool) -> Tuple[Pair, Pair, float]:
