@@ -136,8 +136,11 @@ class Status:
     # the grid t0 + n h of the host's first time and step instead, once the host's time is more
     # than _GRID_ULPS ulp off it; our masters' times (t0 + k h; a multirate unit's k a multiple
     # of its period) are within 2 ulp of it, so they are used as they come, bit for bit.  A
-    # step of another size ends the grid: from then on the host's time, as it comes.
+    # step of another size ends the grid: from then on the host's time, as it comes.  A time
+    # off the grid by more than rounding (_GRID_SLACK of a step: a host that moved its clock)
+    # is taken as it comes and starts a new grid there: the grid only ever removes rounding.
     _GRID_ULPS = 8.0
+    _GRID_SLACK = 1e-6
 
     def _start_clock(self) -> None:
         self._grid_t0, self._grid_h, self._grid_n = 0.0, 0.0, -1     # no step yet
@@ -149,7 +152,10 @@ class Status:
             g = self._grid_t0 + n * h
             if t == g or abs(t - g) <= self._GRID_ULPS * math.ulp(g):
                 return t
-            return g
+            if abs(t - g) <= self._GRID_SLACK * h:
+                return g
+            self._grid_t0, self._grid_n = t, 1
+            return t
         if n < 0:
             self._grid_t0, self._grid_h, self._grid_n = t, h, 1
         elif n > 0:

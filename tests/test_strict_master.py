@@ -357,3 +357,23 @@ def test_our_masters_times_are_within_two_ulp_of_each_units_grid():
                     g = t0 + n * step
                     worst = max(worst, abs(t0 + (n * every) * h - g) / math.ulp(g))
     assert 0.0 < worst <= 2.0
+
+
+def test_the_fmu_clock_removes_rounding_only():
+    """The model's clock (fmu_src/status.py): a host's time within rounding of t0 + n h steps the
+    grid's time; a time off by more (a host that moved its clock) is taken as it comes and
+    starts a new grid; a step of another size ends the grid."""
+    from fmu_src.status import Status
+    c = Status.__new__(Status)
+    c._start_clock()
+    assert c._clock(0.0, H) == 0.0
+    t = 0.0
+    for _ in range(2000):
+        t += H
+        g = c._clock(t, H)
+    assert t == 1.9999999999998905 and g == 2.0 - 1e-3 + 1e-3 and g != t
+    # moved by a tenth of a step: as it comes, and the grid restarts there
+    assert c._clock(2.0001, H) == 2.0001
+    assert c._clock(2.0011 + 1e-13, H) == 2.0001 + H   # 225 ulp off: rounding, the grid
+    # another step size: the host's time from then on
+    assert c._clock(2.5, 2 * H) == 2.5 and c._clock(2.5 + 1e-13, H) == 2.5 + 1e-13
