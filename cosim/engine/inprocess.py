@@ -37,7 +37,7 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
                     step: float = 1e-3, plant: Optional[Dict] = None,
                     ctrl: Optional[Dict] = None, t0: float = 0.0,
                     controller_period: Optional[float] = None,
-                    reference=None) -> Dict[str, np.ndarray]:
+                    reference=None, plant_model: str = "wmr") -> Dict[str, np.ndarray]:
     """Simulate and return arrays: time, plant outputs, tau_R, tau_L and the diagnostics.
 
     ``trajectory`` (a built-in curve id) overrides the controller's own ``trajectory``.
@@ -45,8 +45,14 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
     many seconds and its torque holds in between, the master's multirate schedule.
     ``reference``: a controller.paths Path fed as the reference inputs (as from the
     ReferenceGenerator FMU, the controller at trajectory = 0) instead of a built-in curve.
+    ``plant_model``: "wmr" (plant/wmr.py) or "mujoco" (plant/mujoco, ``plant`` its parameters).
     """
-    pl = Plant(PlantParams.from_dict(plant or {}))
+    if plant_model == "mujoco":
+        from plant.mujoco.plant import make_plant
+        pl = make_plant(plant or {})
+    else:
+        pl = Plant(PlantParams.from_dict(plant or {}))
+    names = getattr(pl, "OUTPUT_NAMES", OUTPUT_NAMES)
     pl.reset(t0)
     law = make_controller(controller, ctrl)
     if reference is not None:
@@ -73,11 +79,11 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
         diags.append(diag_of(law.diag))
         if k < n:
             plant_step(t, step, tau[0], tau[1])
-    rows_np = _array(rows, len(OUTPUT_NAMES))
+    rows_np = _array(rows, len(names))
     taus_np = _array(taus, 2)
     diags_np = _array(diags, len(diag_names))
     out = {"time": t0 + step * np.arange(n + 1)}
-    out.update({nm: rows_np[:, i] for i, nm in enumerate(OUTPUT_NAMES)})
+    out.update({nm: rows_np[:, i] for i, nm in enumerate(names)})
     out["tau_R"], out["tau_L"] = taus_np[:, 0], taus_np[:, 1]
     out.update({nm: diags_np[:, i] for i, nm in enumerate(diag_names)})
     return out
