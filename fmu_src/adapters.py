@@ -17,6 +17,9 @@ from pythonfmu.enums import Fmi2Status
 
 from fmu_src import core
 from fmu_src.core import CORES, INTEGER, INPUT, OUTPUT, PARAMETER, STRING
+from fmu_src.mujoco_core import MUJOCO_CORES
+
+CORES = {**CORES, **MUJOCO_CORES}
 
 _CAUSALITY = {PARAMETER: Fmi2Causality.parameter, INPUT: Fmi2Causality.input,
               OUTPUT: Fmi2Causality.output}

@@ -24,6 +24,9 @@ from pythonfmu3.default_experiment import DefaultExperiment
 
 from fmu_src import core
 from fmu_src.core import CORES, INPUT, INTEGER, OUTPUT, PARAMETER, REAL, RUNNING, STRING
+from fmu_src.mujoco_core import MUJOCO_CORES
+
+CORES = {**CORES, **MUJOCO_CORES}
 
 INDEPENDENT = "independent"
 _CAUSALITY = {PARAMETER: Fmi3Causality.parameter, INPUT: Fmi3Causality.input,

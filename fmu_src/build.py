@@ -3,7 +3,7 @@
 The SSP and cross-check files that run these FMUs are written by ``python cosim/build.py``
 (``wmr-build``), which calls this module: the FMU build knows nothing of the master.
 
-Writes WmrPlant.fmu, AsmcController.fmu, DosmController.fmu and ReferenceGenerator.fmu twice: as FMI 2.0
+Writes WmrPlant.fmu, MujocoPlant.fmu (docs/mujoco.md), AsmcController.fmu, DosmController.fmu and ReferenceGenerator.fmu twice: as FMI 2.0
 co-simulation FMUs (pythonfmu) into ``build/fmus/`` and as FMI 3.0 ones (pythonfmu3) into
 ``build/fmus3/`` (the folder beside ``--out`` with a "3" appended; skipped with a message
 when pythonfmu3 is not installed).  Both read the variables and behaviour of
@@ -77,7 +77,23 @@ def default_out(fmi: int = 2, out: Path = DEFAULT_OUT) -> Path:
 def model_ids() -> tuple:
     """Every FMU the build makes: the plant, each registered controller, the reference generator."""
     from controller import registry
-    return (PLANT_MODEL_ID,) + tuple(c.model_id for c in registry.CONTROLLERS.values()) + (REFERENCE_MODEL_ID,)
+    return ((PLANT_MODEL_ID,) + tuple(c.model_id for c in registry.CONTROLLERS.values()) + (REFERENCE_MODEL_ID,)
+            + (MUJOCO_MODEL_ID,))
+
+
+# data files an FMU carries in its resources: the MuJoCo plant's shipped MJCF, at
+# resources/paper_robot/scene.xml (the folders under plant/mujoco/models/); in its own
+# resources, since the bundled code may run from another FMU's folder (equal package names)
+MUJOCO_MODEL_ID = "MujocoPlant"
+MODEL_DIR = ROOT / "plant" / "mujoco" / "models"
+RESOURCES = {MUJOCO_MODEL_ID: lambda: sorted(f for f in MODEL_DIR.rglob("*") if f.is_file())}
+
+
+def _add_resources(fmu: Path, files) -> None:
+    """Add data files of plant/mujoco/models/ to the FMU's resources, at their path there."""
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as z:
+        for f in files:
+            z.write(f, f"resources/{f.relative_to(MODEL_DIR).as_posix()}")
 
 
 _IMPORT_RE = re.compile(r"^(\s*from\s+)(plant|controller|fmu_src)(\b)", re.M)
@@ -89,7 +105,8 @@ def source_files(fmi: int = 2):
     files = []
     for pkg in BUNDLED:
         files += sorted((ROOT / pkg).rglob("*.py"))   # sub-packages too (controller/paths/)
-    files += [ROOT / "fmu_src" / n for n in ("__init__.py", "core.py", "native.py", f"{FLAVOURS[fmi].glue}.py")]
+    files += [ROOT / "fmu_src" / n for n in ("__init__.py", "core.py", "mujoco_core.py", "native.py",
+                                          f"{FLAVOURS[fmi].glue}.py")]
     return files
 
 
@@ -118,7 +135,7 @@ def source_hash(fmi: int = 2, compiled: bool = False) -> str:
     # the shim records the building Python: another interpreter makes other FMUs
     h.update(repr(sorted(python_facts().items())).encode())
     shim = [ROOT / "fmu_src" / n for n in (fl.shim, "python_loader.h", "fmi_strings.h")]
-    for f in source_files(fmi) + shim + [Path(__file__).resolve()]:
+    for f in source_files(fmi) + shim + RESOURCES[MUJOCO_MODEL_ID]() + [Path(__file__).resolve()]:
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:10]
@@ -348,6 +365,8 @@ def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2, compiled: bo
                 _install_shim(built[name], name, shim, fl.platform)
             if native_dir is not None:
                 _add_compiled(built[name], pkg, native_dir)
+            if name in RESOURCES:
+                _add_resources(built[name], RESOURCES[name]())
             _add_bytecode(built[name])
         for mod in [m for m in sys.modules if m == pkg or m.startswith(pkg + ".") or m.endswith(digest)]:
             del sys.modules[mod]

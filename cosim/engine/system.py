@@ -28,19 +28,22 @@ from cosim.engine.connections import Connection, FmuInstance, connect_by_name
 from cosim.engine.fmi import check_fmu_file
 from cosim.engine.reference import (REFERENCE, REFERENCE_MODEL_ID, builtin_only, generator_parameters,
                                     needs_generator)
-from fmu_src.build import PLANT_MODEL_ID
+from fmu_src.build import MUJOCO_MODEL_ID, PLANT_MODEL_ID
 
 SYSTEM_NAME = "WmrClosedLoop"
 CASE1_SCENARIO = "paper-circle"
 STEP = 1e-3                  # s, the communication step of the paper's runs
 CONTROLLER, PLANT = "controller", "plant"   # instance names
+# a scenario's [plant] model: the FMU of each plant (cosim/scenarios/__init__.py PLANT_MODELS)
+PLANT_FMUS = {"wmr": PLANT_MODEL_ID, "mujoco": MUJOCO_MODEL_ID}
 
 
-def fmu_file(kind: str) -> str:
-    """File name of the FMU of ``kind``: "plant", "reference" or a controller of the registry."""
+def fmu_file(kind: str, plant_model: str = "wmr") -> str:
+    """File name of the FMU of ``kind``: "plant" (of ``plant_model``), "reference" or a
+    controller of the registry."""
     if kind == REFERENCE:
         return f"{REFERENCE_MODEL_ID}.fmu"
-    return f"{PLANT_MODEL_ID if kind == PLANT else registry.get(kind).model_id}.fmu"
+    return f"{PLANT_FMUS[plant_model] if kind == PLANT else registry.get(kind).model_id}.fmu"
 
 
 def kind_of_fmu(path) -> str:
@@ -48,7 +51,7 @@ def kind_of_fmu(path) -> str:
     stem = Path(path).stem
     if stem == REFERENCE_MODEL_ID:
         return REFERENCE
-    return PLANT if stem == PLANT_MODEL_ID else registry.by_model_id(stem).name
+    return PLANT if stem in PLANT_FMUS.values() else registry.by_model_id(stem).name
 
 
 def case1_parameters(controller: str = "asmc") -> Dict[str, Dict[str, float]]:
@@ -65,8 +68,8 @@ def case1_stop_time() -> float:
 
 def closed_loop(controller: str, fmu_dir: Path, plant_params: Optional[Dict] = None,
                 controller_params: Optional[Dict] = None, controller_period: Optional[float] = None,
-                reference: Optional[Dict] = None, path_file: Optional[str] = None
-                ) -> Tuple[List[FmuInstance], List[Connection]]:
+                reference: Optional[Dict] = None, path_file: Optional[str] = None,
+                plant_model: str = "wmr") -> Tuple[List[FmuInstance], List[Connection]]:
     """The closed loop's instances (controller first) and connections (by equal names).
 
     ``plant_params`` / ``controller_params``: parameter values by name; None means the
@@ -74,6 +77,7 @@ def closed_loop(controller: str, fmu_dir: Path, plant_params: Optional[Dict] = N
     steps at that period (a multiple of the master's step), None = every step.
     ``reference``: a scenario's [reference] table; a user path adds the ReferenceGenerator
     (``path_file``: the name its path file has for the FMU, default the route's file here).
+    ``plant_model``: "wmr" (WmrPlant.fmu) or "mujoco" (MujocoPlant.fmu, docs/mujoco.md).
     """
     registry.get(controller)   # ValueError naming the known controllers
     case1 = case1_parameters(controller) if plant_params is None or controller_params is None else {}
@@ -87,16 +91,16 @@ def closed_loop(controller: str, fmu_dir: Path, plant_params: Optional[Dict] = N
         cp.update(trajectory=0, ref_heading=1)      # the heading comes with the reference
         instances.append(FmuInstance(REFERENCE, fmu_dir / fmu_file(REFERENCE),
                                      generator_parameters(reference, path_file)))
-    instances.append(FmuInstance(PLANT, fmu_dir / fmu_file(PLANT), pp))
+    instances.append(FmuInstance(PLANT, fmu_dir / fmu_file(PLANT, plant_model), pp))
     return instances, connect_by_name(instances, {i.name: check_fmu_file(i.path) for i in instances})
 
 
-def fmu_paths(fmu_dir: Path, controllers) -> Dict[str, Path]:
+def fmu_paths(fmu_dir: Path, controllers, plant_model: str = "wmr") -> Dict[str, Path]:
     """{"plant" and each controller name: path} in fmu_dir, each checked to be a loadable
     FMU (cosim.engine.master.check_fmu_file); ValueError naming the first that is not."""
     out = {}
     for key in [PLANT, *controllers]:
-        path = Path(fmu_dir) / fmu_file(key)
+        path = Path(fmu_dir) / fmu_file(key, plant_model)
         if not path.is_file():
             raise ValueError(f"FMU {path} is missing; build the FMUs with python fmu_src/build.py "
                              f"--out {fmu_dir} or leave out --fmu-dir")

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any, Optional, Tuple
 
 from plant.mujoco import import_mujoco
-from plant.mujoco.params import DEFAULT_MJCF, MjcfNames
+from plant.mujoco.params import DEFAULT_MJCF, DEFAULT_MJCF_NAME, MjcfNames
 
 TYRE_SHAPES = ("sphere", "cylinder", "ellipsoid")   # geom types whose size[0] is the wheel radius
 
@@ -54,10 +54,12 @@ class Loaded:
 
 
 def resolve(name: str, resources: Optional[str] = None) -> Path:
-    """The MJCF file of a name: the shipped paper robot for "", an absolute path as it is, a
-    relative one in ``resources`` (the FMU's) first, then the working directory."""
+    """The MJCF file of a name: an absolute path as it is, a relative one in ``resources``
+    (the FMU's) first, then the working directory; "" is the shipped paper robot (in the
+    FMU's resources as DEFAULT_MJCF_NAME, else beside this source)."""
     if not name:
-        return DEFAULT_MJCF
+        cand = Path(resources) / DEFAULT_MJCF_NAME if resources else None
+        return cand if cand is not None and cand.exists() else DEFAULT_MJCF
     if os.path.isabs(name):
         return Path(name)
     if resources:
