@@ -8,6 +8,7 @@ Examples:
   python cosim/run.py --list                           # scenarios and parameters
   python cosim/run.py --ssp build/WmrClosedLoop.ssp    # an SSP's system, with its parameter bindings
   python cosim/run.py --fmi 3                          # the FMI 3.0 FMUs (build/fmus3, pythonfmu3)
+  python cosim/run.py --plant mujoco --set plant.mu_R=0.5   # the robot in MuJoCo (docs/mujoco.md)
   rerun runs/latest/compare-paper-circle.rrd           # look at a comparison
   python cosim/run.py --repair runs/latest/paper-circle-asmc.rrd   # a recording cut by a kill
 """
@@ -28,6 +29,7 @@ from cosim import scenarios as scn
 from cosim.engine.checks import (UsageError, check_controller_period, check_controllers, check_fmu_dir,
                                  check_out_dir, check_step_count, interrupted_exit_code, usage_error)
 from cosim.engine.metrics import METRIC_ROWS
+from cosim.engine.plants import apply_plant, apply_sets, check_mujoco_plants
 from cosim.engine.runner import RunResult, install_signal_handlers, stop_signal
 from cosim.engine.schedule import ORDERS
 from cosim.engine.watchdog import DEFAULT_RUN_TIMEOUT_S, run_jobs
@@ -60,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="master ordering (default gauss-seidel; see cosim/engine/master.py)")
     ap.add_argument("--set", action="append", default=[], metavar="TABLE.NAME=VALUE",
                     help="override a parameter: plant.m_G=12, asmc.k3=600, controller.d=0.2 (repeatable)")
+    ap.add_argument("--plant", choices=scn.PLANT_MODELS, default=None,
+                    help="the plant: wmr (plant/wmr.py, the paper's model) or mujoco (MujocoPlant, needs "
+                         "pip install -e '.[mujoco]'); default: each scenario's [plant] model, else wmr")
     ap.add_argument("--fmu-dir", type=Path, help="use the FMUs in this folder instead of building build/fmus")
     ap.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                     help="FMI version of the FMUs (default 2: build/fmus; 3: build/fmus3, built with pythonfmu3)")
@@ -81,39 +86,7 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
-def _parse_value(text: str):
-    try:
-        return int(text)
-    except ValueError:
-        pass
-    try:
-        return float(text)
-    except ValueError:
-        raise UsageError(f"--set value {text!r} is not a number") from None
-
-
-def _apply_sets(scenarios: List[scn.Scenario], sets: Sequence[str]) -> None:
-    tables = scn.TABLES
-    for item in sets:
-        if "=" not in item or "." not in item.split("=", 1)[0]:
-            raise UsageError(f"--set {item!r} must look like TABLE.NAME=VALUE with TABLE one of "
-                             f"{', '.join(tables)}, e.g. plant.m_G=12")
-        key, text = item.split("=", 1)
-        table, name = key.split(".", 1)
-        if table not in tables:
-            raise UsageError(f"--set {item!r}: table {table!r} is not one of {', '.join(tables)}")
-        value = _parse_value(text.strip())
-        try:
-            scn.check_params("--set", table, {name: value})
-        except scn.ScenarioError as exc:
-            raise UsageError(str(exc)) from None
-        for sc in scenarios:
-            if table == "plant":
-                sc.plant[name] = value
-            elif table == "controller":
-                sc.controller[name] = value
-            else:
-                sc.per_controller.setdefault(table, {})[name] = value
+_apply_sets = apply_sets   # the name tests/test_fuzz_inputs.py and test_hostile_input.py call
 
 
 def _check_times(step: float, stop: float, where: str) -> None:
@@ -133,11 +106,11 @@ def _check_timeout(timeout: float) -> None:
         raise UsageError(f"--timeout {timeout!r} must be a positive number of seconds of wall time")
 
 
-def _check_fmu_versions(fmu_dir: Path, controllers: Sequence[str], fmi: int) -> None:
+def _check_fmu_versions(fmu_dir: Path, controllers: Sequence[str], fmi: int, plants) -> None:
     """UsageError unless every FMU the run needs in ``fmu_dir`` is of FMI version ``fmi``."""
     from cosim.engine.fmi import check_fmu_file
     from cosim.engine.system import fmu_paths
-    for path in fmu_paths(fmu_dir, controllers).values():
+    for path in {p: None for plant in plants for p in fmu_paths(fmu_dir, controllers, plant).values()}:
         version = check_fmu_file(path).fmiVersion
         if not version.startswith(str(fmi)):
             raise UsageError(f"{path} is an FMI {version} FMU, not FMI {fmi}.0: give --fmi "
@@ -301,7 +274,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             raise UsageError(str(exc)) from None
         controllers = args.controller or list(registry.default_names())
         check_controllers(controllers)
-        _apply_sets(scenarios, args.set)
+        apply_plant(scenarios, args.plant)
+        apply_sets(scenarios, args.set)
         for sc in scenarios:
             step = args.step
             stop = args.stop_time if args.stop_time is not None else sc.stop_time
@@ -313,9 +287,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if args.fmu_dir is not None:
             from cosim.engine.reference import REFERENCE, needs_generator
             user_path = any(needs_generator(sc.reference) for sc in scenarios)
-            check_fmu_dir(args.fmu_dir, controllers + ([REFERENCE] if user_path else []))
-            _check_fmu_versions(args.fmu_dir, controllers, args.fmi)
+            plants = sorted({sc.plant_model for sc in scenarios})
+            for plant in plants:
+                check_fmu_dir(args.fmu_dir, controllers + ([REFERENCE] if user_path else []), plant)
+            _check_fmu_versions(args.fmu_dir, controllers, args.fmi, plants)
         _check_timeout(args.timeout)
+        check_mujoco_plants(scenarios)
         if args.jobs < 0:
             raise UsageError(f"--jobs {args.jobs} must be 0 (automatic) or a positive number")
     except UsageError as exc:

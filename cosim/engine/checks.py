@@ -79,10 +79,11 @@ def check_controllers(names: Sequence[str], where: str = "") -> None:
             raise UsageError(f"{where}: {exc}" if where else str(exc)) from None
 
 
-def check_fmu_dir(fmu_dir: Path, controllers: Sequence[str]) -> Dict[str, Path]:
-    """{"plant" and each controller: FMU path} in ``fmu_dir``, each a loadable FMU; else UsageError."""
+def check_fmu_dir(fmu_dir: Path, controllers: Sequence[str], plant_model: str = "wmr") -> Dict[str, Path]:
+    """{"plant" (of ``plant_model``) and each controller: FMU path} in ``fmu_dir``, each a
+    loadable FMU; else UsageError."""
     try:
-        return fmu_paths(fmu_dir, controllers)
+        return fmu_paths(fmu_dir, controllers, plant_model)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
 

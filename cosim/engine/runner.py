@@ -144,7 +144,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
         trajectory = builtin_only(scenario.reference)
     should_stop = should_stop or stop_requested
     # the controller's period is the Master's, not an FMU parameter: part of the key
-    key = (controller, str(fmu_dir), step, order, scenario.controller_period)
+    key = (controller, str(fmu_dir), step, order, scenario.controller_period, scenario.plant_model)
     cols: Dict[str, np.ndarray] = {}
     filled = [0]
     recorder = None
@@ -160,7 +160,8 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                 # the system description of cosim/engine/system.py, also behind the SSP
                 instances, connections = closed_loop(controller, fmu_dir, plant_params, ctrl_params,
                                                      controller_period=scenario.controller_period,
-                                                     reference=scenario.reference)
+                                                     reference=scenario.reference,
+                                                     plant_model=scenario.plant_model)
             master = Master(instances, step, order=order, connections=connections)
             if masters is not None:
                 masters[key] = master

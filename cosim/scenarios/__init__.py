@@ -3,7 +3,8 @@
 A scenario file has optional top-level ``description``, ``stop_time`` (s), ``step`` (s),
 ``controller_period`` (s, a whole multiple of the step: the controller FMU steps at that
 period and holds its torque in between; default the step),
-and tables ``[plant]`` (WmrPlant parameters), ``[controller]`` (parameters of whichever
+and tables ``[plant]`` (WmrPlant parameters; with ``model = "mujoco"`` the MuJoCo plant's,
+docs/mujoco.md), ``[controller]`` (parameters of whichever
 controller runs) and one table per controller of controller/registry.py, ``[asmc]``,
 ``[dosm]`` ... (parameters of that controller only).  An optional ``[reference]`` table names
 the path to track (controller/paths: a sized curve, ``waypoints = [[x, y], ...]`` or ``file =
@@ -25,6 +26,7 @@ from typing import Dict, List, Mapping, Optional
 
 from controller import registry
 from plant.params import check_value
+from plant.mujoco.params import MjcfNames, MujocoParams
 from plant.wmr import PlantParams
 
 SCENARIO_DIR = Path(__file__).resolve().parent   # the .toml files beside this loader
@@ -32,6 +34,8 @@ DEFAULT_SCENARIOS = ("paper-circle", "paper-trifolium")
 # parameter tables a scenario (and --set) may hold: the plant, every controller, and
 # "controller" for parameters of whichever controller runs
 TABLES = ("plant", "controller", *registry.names())
+# a [plant] table's ``model``: the plant it sets (cosim/engine/system.py PLANT_FMUS)
+PLANT_MODELS = ("wmr", "mujoco")
 _TOP_KEYS = {"description", "stop_time", "step", "controller_period", "reference", *TABLES}
 
 
@@ -48,6 +52,7 @@ class Scenario:
     step: Optional[float] = None
     controller_period: Optional[float] = None
     plant: Dict[str, float] = field(default_factory=dict)
+    plant_model: str = "wmr"          # [plant] model: "wmr" (WmrPlant) or "mujoco" (MujocoPlant)
     controller: Dict[str, float] = field(default_factory=dict)
     per_controller: Dict[str, Dict[str, float]] = field(default_factory=dict)
     reference: Dict[str, object] = field(default_factory=dict)   # the [reference] table, file absolute
@@ -81,23 +86,46 @@ def _class_meta(cls) -> Mapping[str, Mapping]:
     return MappingProxyType({n: MappingProxyType(m) for n, _, m in cls.describe()})
 
 
-def param_meta(table: str) -> Mapping[str, Mapping]:
-    """name -> metadata of the parameters a scenario table (plant or a controller) may set."""
+@functools.lru_cache(maxsize=None)
+def _mujoco_meta() -> Mapping[str, Mapping]:
+    """The MuJoCo plant's numbers and, marked ``text``, its MJCF names."""
+    metas = dict(_class_meta(MujocoParams))
+    metas.update({n: MappingProxyType({"unit": "", "doc": doc, "text": True})
+                  for n, _, doc in MjcfNames.describe()})
+    return MappingProxyType(metas)
+
+
+def param_meta(table: str, plant_model: str = "wmr") -> Mapping[str, Mapping]:
+    """name -> metadata of the parameters a scenario table (plant or a controller) may set;
+    the plant's are those of ``plant_model``."""
     # a study checks every case against these: 10 000 cases re-listed them 20 000 times
-    return _class_meta(PlantParams if table == "plant" else registry.get(table).params)
+    if table == "plant":
+        return _mujoco_meta() if plant_model == "mujoco" else _class_meta(PlantParams)
+    return _class_meta(registry.get(table).params)
 
 
-def check_params(where: str, table: str, values: Dict) -> Dict:
+def check_plant_model(where: str, model) -> str:
+    if model not in PLANT_MODELS:
+        raise ScenarioError(f"{where}: [plant] model = {model!r} is not a plant: one of "
+                            f"{', '.join(map(repr, PLANT_MODELS))}")
+    return model
+
+
+def check_params(where: str, table: str, values: Dict, plant_model: str = "wmr") -> Dict:
     """Check names and values of a parameter table; raise ScenarioError with hints."""
     if table == "controller":
         metas = {}
         for name in registry.names():
             metas.update(param_meta(name))
     else:
-        metas = param_meta(table)
+        metas = param_meta(table, plant_model)
     for name, value in values.items():
         if name not in metas:
             raise ScenarioError(f"{where}: [{table}] has no parameter {name!r}{_suggest(name, metas)}")
+        if metas[name].get("text"):
+            if not isinstance(value, str):
+                raise ScenarioError(f"{where}: [{table}] {name} = {value!r} must be a text (a string)")
+            continue
         msg = check_value(name, value, metas[name])
         if msg:
             raise ScenarioError(f"{where}: [{table}] {msg}")
@@ -154,7 +182,14 @@ def load(name_or_path: str) -> Scenario:
         values = data.get(table, {})
         if not isinstance(values, dict):
             raise ScenarioError(f"{where}: {table} must be a table of parameters")
-        checked = check_params(where, table, values)
+        if table == "plant":
+            values = dict(values)
+            sc.plant_model = check_plant_model(where, values.pop("model", "wmr"))
+        checked = check_params(where, table, values, sc.plant_model)
+        if table == "plant" and isinstance(checked.get("mjcf"), str) and checked["mjcf"]:
+            # a relative MJCF is the scenario's neighbour, as a [reference] file is
+            near = path.parent / checked["mjcf"]
+            checked["mjcf"] = str(near.resolve()) if near.is_file() else checked["mjcf"]
         if table == "plant":
             sc.plant = checked
         elif table == "controller":
