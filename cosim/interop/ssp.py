@@ -210,13 +210,15 @@ def _with_members(fmu: Path, members: Dict[str, bytes]) -> bytes:
 def write_ssp(fmu_dir: Path, path: Optional[Path] = None, controller: str = "asmc", *,
               step: Optional[float] = None, stop_time: Optional[float] = None,
               plant_params: Optional[Dict] = None, controller_params: Optional[Dict] = None,
-              controller_period: Optional[float] = None, reference: Optional[Dict] = None) -> Path:
+              controller_period: Optional[float] = None, reference: Optional[Dict] = None,
+              plant_model: str = "wmr") -> Path:
     """Write the closed loop of cosim/engine/system.py (case 1 by default) as an SSP; return its path.
 
     Default path: ``<fmu_dir>/../WmrClosedLoop.ssp`` (build/WmrClosedLoop.ssp for build/fmus).
     ``reference``: a scenario's [reference] table; a user path puts the ReferenceGenerator in
     the SSP, its route packed into that FMU's resources as route.csv (bound as ``path_file``),
-    so that the file runs anywhere, libcosim included.
+    so that the file runs anywhere, libcosim included.  ``plant_model`` "mujoco": MujocoPlant.fmu
+    as the plant (docs/mujoco.md; the host's Python needs mujoco).
     """
     from cosim.engine import system
     from cosim.engine.reference import ROUTE_FILE, needs_generator, route_file
@@ -226,7 +228,8 @@ def write_ssp(fmu_dir: Path, path: Optional[Path] = None, controller: str = "asm
     route = route_file(reference) if needs_generator(reference) else None
     instances, connections = system.closed_loop(controller, fmu_dir, plant_params, controller_params,
                                                 controller_period=controller_period, reference=reference,
-                                                path_file=ROUTE_FILE if route is not None else None)
+                                                path_file=ROUTE_FILE if route is not None else None,
+                                                plant_model=plant_model)
     if route is not None:
         packed[system.fmu_file(system.REFERENCE)] = {f"resources/{ROUTE_FILE}": route.read_bytes()}
     root = build_ssd(instances, connections, name=system.SYSTEM_NAME,
@@ -243,4 +246,5 @@ def write_scenario_ssp(fmu_dir: Path, scenario, controller: str = "asmc", path: 
     return write_ssp(fmu_dir, path or fmu_dir.parent / f"{scenario.name}.ssp", controller, step=step,
                      stop_time=scenario.stop_time, plant_params=dict(scenario.plant),
                      controller_params=scenario.controller_params(controller),
-                     controller_period=scenario.controller_period, reference=scenario.reference)
+                     controller_period=scenario.controller_period, reference=scenario.reference,
+                     plant_model=scenario.plant_model)
