@@ -318,7 +318,7 @@ def _imported_roots(tree: ast.AST) -> set:
     return roots
 
 
-@pytest.mark.parametrize("name", FMU_NAMES)
+@pytest.mark.parametrize("name", FMU_NAMES + ("MujocoPlant",))
 def test_bundled_sources_import_only_the_standard_library(fmu_files, name):
     with zipfile.ZipFile(fmu_files[name]) as zf:
         entry, pkg = _bundle_package(zf)
@@ -338,7 +338,11 @@ def test_bundled_sources_import_only_the_standard_library(fmu_files, name):
             head = zf.read(n)[:16]
             assert int.from_bytes(head[4:8], "little") == 0b11, n
             assert head[8:16] == importlib.util.source_hash(zf.read(src)), n
-        assert all(n.endswith(".py") or n == "resources/slavemodule.txt" or n in pycs for n in files), files
+        # and the MuJoCo plant's shipped MJCF (fmu_src/build.py RESOURCES)
+        mjcf = {n for n in files if name == "MujocoPlant" and n.endswith(".xml") and n.count("/") == 2}
+        assert all(n.endswith(".py") or n == "resources/slavemodule.txt" or n in pycs or n in mjcf
+                   for n in files), files
+        assert bool(mjcf) == (name == "MujocoPlant")
         bundled = {n[len(f"resources/{pkg}/"):] for n in files if n.startswith(f"resources/{pkg}/")}
         assert {"plant/wmr.py", "plant/params.py", "plant/robot.py", "controller/asmc.py",
                 "controller/dosm.py", "controller/reference.py", "fmu_src/adapters.py"} <= bundled
@@ -347,6 +351,10 @@ def test_bundled_sources_import_only_the_standard_library(fmu_files, name):
                 continue
             tree = ast.parse(zf.read(n).decode("utf-8"), filename=n)
             bad = _imported_roots(tree) - allowed
+            if n.startswith(f"resources/{pkg}/plant/mujoco/"):
+                # plant/mujoco imports mujoco from the host's Python, lazily: only MujocoPlant
+                # runs it (test_fmus_run_with_numpy_blocked_and_no_site_packages: the others never do)
+                bad -= {"mujoco"}
             assert not bad, f"{n} imports {sorted(bad)}"
             # fmu_src/native.py imports by name, but only the compiled modules its manifest lists
             # under the FMU's own package, each checked against its source's hash: a default
