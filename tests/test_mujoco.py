@@ -115,6 +115,39 @@ def test_a_patch_without_grip_spins_the_wheels_and_grip_returns_after_it():
     assert after["x"] > 0.6 and abs(after["slip_ratio_R"]) < 0.01
 
 
+def test_at_the_grip_limit_the_acceleration_is_mu_times_the_wheels_load():
+    """Both wheels spinning (8 N.m, mu 0.3): a = mu N_w / m, N_w = m g - N_c the wheels' share of
+    the weight with the load transfer of the moment balance about the wheels' contact line:
+    N_c L = m g x_c - m z_c a - 2 I_b alpha, I_b the wheel body's axle inertia (MuJoCo's armature
+    reflects a rotor without a reaction on the chassis), alpha = (tau - F r / 2) / I_w."""
+    y0 = _run(pl := _plant(mu_R=0.3, mu_L=0.3), 0.2, 8.0, 8.0)
+    y1 = _run(pl, 0.8, 8.0, 8.0)
+    a_sim = (y1["v"] - y0["v"]) / 0.8
+    assert y1["slip_ratio_R"] > 0.5                      # spinning
+    m, g, L, mu, tau, r = PAPER.m_G + 2 * PAPER.m_w, 9.81, 0.45, 0.3, 8.0, PAPER.r
+    x_c = PAPER.m_G * PAPER.a / m
+    z_c = (PAPER.m_G * (r - 0.08) + 2 * PAPER.m_w * r) / m       # G 0.08 m below the axle
+    I_b = PAPER.I_w - float(load().model.dof_armature[load().R.dadr])
+    a = mu * g
+    for _ in range(100):
+        alpha = (tau - m * a / 2 * r) / PAPER.I_w
+        n_c = (m * g * x_c - m * z_c * a - 2 * I_b * alpha) / L
+        a = mu * (m * g - n_c) / m
+    assert n_c > 0.0                                     # the front caster stays down
+    assert a_sim == pytest.approx(a, rel=0.01)
+
+
+def test_a_tyre_sliding_at_tens_of_metres_per_second_stays_on_the_floor():
+    pl = _plant(mu_R=0.3, mu_L=0.3)
+    lo, rise = pl.lo, 0.0
+    for k in range(2000):
+        pl.step(k * 1e-3, 1e-3, 20.0, 20.0)
+        rise = max(rise, float(pl.data.xanchor[lo.R.joint][2]) - PAPER.r)
+    y = dict(zip(MUJOCO_OUTPUT_NAMES, pl.outputs()))
+    assert PAPER.r * y["phi_dot_R"] - y["v"] > 40.0      # m/s of slip at the end
+    assert rise < 5e-4                                   # 35 mm with MuJoCo's default friction reference
+
+
 # --- state ------------------------------------------------------------------------------------
 
 def test_get_and_set_state_through_json_replay_bit_for_bit():

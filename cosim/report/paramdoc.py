@@ -9,6 +9,7 @@ from pathlib import Path
 
 from controller import registry
 from controller.paths import ReferenceParams
+from plant.mujoco.params import MjcfNames, MujocoParams
 from plant.params import allowed_range
 from plant.robot import WmrParams
 from plant.wmr import PlantParams
@@ -17,7 +18,9 @@ ROOT = Path(__file__).resolve().parents[2]
 TABLES = (("WmrPlant FMU, scenario table `[plant]`", PlantParams),) + tuple(
     (f"{c.model_id} FMU, scenario tables `[controller]` / `[{c.name}]`", c.params)
     for c in registry.CONTROLLERS.values()) + (
-    ("ReferenceGenerator FMU (and its String parameter `path_file`), docs/paths.md", ReferenceParams),)
+    ("ReferenceGenerator FMU (and its String parameter `path_file`), docs/paths.md", ReferenceParams),
+    ("MujocoPlant FMU, scenario table `[plant]` with `model = \"mujoco\"`, docs/mujoco.md", MujocoParams))
+OWN = (PlantParams, ReferenceParams, MujocoParams)    # tables without the nominal robot
 
 
 def render() -> str:
@@ -28,12 +31,16 @@ def render() -> str:
     for title, cls in TABLES:
         out += [f"## {title}", "", "| name | default | unit | allowed | meaning |", "|---|---|---|---|---|"]
         for name, default, meta in cls.describe():
-            if cls not in (PlantParams, ReferenceParams) and name in robot:
+            if cls not in OWN and name in robot:
                 continue
             out.append(f"| `{name}` | {default:g} | {meta['unit']} | {allowed_range(meta)} | {meta['doc']} |")
-        if cls not in (PlantParams, ReferenceParams):
+        if cls not in OWN:
             out.append("| (robot) | | | | the nominal-model parameters m_G ... c_term, as in the plant table |")
         out.append("")
+    out += ["## MujocoPlant FMU: String parameters (texts of the `[plant]` table)", "",
+            "| name | default | meaning |", "|---|---|---|"]
+    out += [f"| `{name}` | `{default}` | {doc} |" for name, default, doc in MjcfNames.describe()]
+    out.append("")
     return "\n".join(out)
 
 

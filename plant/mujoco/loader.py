@@ -35,6 +35,8 @@ class Wheel:
     gain: float                 # joint torque per unit of ctrl (N.m): gear x gain of the motor
     limit: float                # the motor's own torque limit (N.m); inf when it has none
     geoms: Tuple[int, ...]      # the tyre's collision geoms
+    pairs: Tuple[int, ...]      # the explicit contact pairs (<contact><pair>) of those geoms
+    anchor: Tuple[float, float, float] = (0.0, 0.0, 0.0)   # its axle point in the base frame (m)
 
 
 @dataclass
@@ -113,8 +115,10 @@ def _wheel(mujoco, m, path: Path, names: MjcfNames, side: str, base: int) -> Whe
         limit = min(abs(float(v)) for v in m.actuator_ctrlrange[a]) * abs(gain)
     if m.actuator_forcelimited[a]:
         limit = min(limit, min(abs(float(v)) for v in m.actuator_forcerange[a]) * abs(float(m.actuator_gear[a, 0])))
+    paired = {int(m.pair_geom1[i]) for i in range(m.npair)} | {int(m.pair_geom2[i]) for i in range(m.npair)}
     geoms = tuple(g for g in range(m.ngeom) if int(m.geom_bodyid[g]) == body
-                  and (m.geom_contype[g] or m.geom_conaffinity[g]))
+                  and (m.geom_contype[g] or m.geom_conaffinity[g] or g in paired))
+    pairs = tuple(i for i in range(m.npair) if int(m.pair_geom1[i]) in geoms or int(m.pair_geom2[i]) in geoms)
     if not geoms:
         raise MjcfError(f"MJCF {path}: the body of joint {jname!r} ({jfield}) has no collision geom: "
                         "the tyre (a sphere or a cylinder of the wheel's radius)")
@@ -124,10 +128,14 @@ def _wheel(mujoco, m, path: Path, names: MjcfNames, side: str, base: int) -> Whe
         if shape not in TYRE_SHAPES:
             raise MjcfError(f"MJCF {path}: tyre geom {gname!r} of joint {jname!r} is a {shape}; the plant "
                             f"reads the wheel radius of a {', '.join(TYRE_SHAPES)}")
-        if m.geom_condim[g] < 3:
+        if m.geom_condim[g] < 3 and (m.geom_contype[g] or m.geom_conaffinity[g]):
             raise MjcfError(f"MJCF {path}: tyre geom {gname!r} of joint {jname!r} has condim "
                             f"{int(m.geom_condim[g])}: it cannot grip (condim 3 or more)")
-    return Wheel(j, int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j]), a, gain, limit, geoms)
+    for i in pairs:
+        if m.pair_dim[i] < 3:
+            raise MjcfError(f"MJCF {path}: the contact pair of tyre geom {gname!r} of joint {jname!r} has "
+                            f"condim {int(m.pair_dim[i])}: it cannot grip (condim 3 or more)")
+    return Wheel(j, int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j]), a, gain, limit, geoms, pairs)
 
 
 def load(names: MjcfNames = MjcfNames(), resources: Optional[str] = None) -> Loaded:
@@ -177,6 +185,9 @@ def load(names: MjcfNames = MjcfNames(), resources: Optional[str] = None) -> Loa
     mid = [0.5 * (float(aR[k]) + float(aL[k])) - float(d.xpos[base][k]) for k in range(3)]
     # in the base frame: R^T (M - base origin)
     off = tuple(sum(float(xm[3 * i + k]) * mid[i] for i in range(3)) for k in range(3))
+    for w in (R, L):
+        rel = [float(d.xanchor[w.joint][k]) - float(d.xpos[base][k]) for k in range(3)]
+        w.anchor = tuple(sum(float(xm[3 * i + k]) * rel[i] for i in range(3)) for k in range(3))
     # the tyres' friction is the plant's mu_R / mu_L whatever the floor's: the higher priority wins
     top = int(max(m.geom_priority)) + 1
     for g in R.geoms + L.geoms:

@@ -29,6 +29,9 @@ MUJOCO_OUTPUT_NAMES = OUTPUT_NAMES + tuple(t[0] for t in _NEW)
 MUJOCO_OUTPUT_UNITS = OUTPUT_UNITS + tuple(t[1] for t in _NEW)
 MUJOCO_OUTPUT_DOCS = OUTPUT_DOCS + tuple(t[2] for t in _NEW)
 SLIP_SPEED = 0.05      # m/s: the slip ratio's denominator never falls below it (at rest it reads 0)
+# m/s: a tyre whose contact slides faster than this takes its pair's solreffriction (the MJCF's
+# sliding reference), slower the pair's solref: stiff sticking, no lift-off when sliding (docs/mujoco.md)
+SLIDE_SPEED = 0.3
 STATE_KIND = "mjSTATE_INTEGRATION"   # what get_state saves of MuJoCo: everything mj_step reads
 
 
@@ -62,9 +65,8 @@ class MujocoPlant:
         g = math.sqrt(sum(float(v) * float(v) for v in m.opt.gravity))
         s = math.sin(p.slope)
         m.opt.gravity[:] = (g * s * math.cos(p.slope_dir), g * s * math.sin(p.slope_dir), -g * math.cos(p.slope))
-        for geoms, mu in ((lo.R.geoms, p.mu_R), (lo.L.geoms, p.mu_L)):
-            for gid in geoms:
-                m.geom_friction[gid, 0] = mu
+        for w, mu in ((lo.R, p.mu_R), (lo.L, p.mu_L)):
+            _grip_of(m, w, mu)
         self.data = mj.MjData(m)
         self._state_spec = getattr(mj.mjtState, STATE_KIND)
         self.sensors = Sensors(p)
@@ -72,6 +74,9 @@ class MujocoPlant:
         self._limit = tuple(min(w.limit, p.tau_limit if p.tau_limit > 0.0 else math.inf) for w in (lo.R, lo.L))
         self._dist = WmrModel(p.disturbance_params()) if p.dist_on else None
         self._patch = p.has_patch
+        # (wheel, pair, its sliding reference) of every tyre pair with its own solreffriction
+        self._slide = tuple((w, i, (float(m.pair_solreffriction[i, 0]), float(m.pair_solreffriction[i, 1])))
+                            for w in (lo.R, lo.L) for i in w.pairs if any(m.pair_solreffriction[i]))
         self._n: dict = {}
         self._f6 = self.data.qfrc_applied[:0].copy()   # a float64 buffer without importing numpy
         self._f6.resize(6, refcheck=False)
@@ -123,6 +128,24 @@ class MujocoPlant:
             d.qfrc_applied[lo.L.dadr] = -td_L
         if self._patch:
             self._floor()
+        if self._slide:
+            self._friction_refs()
+
+    def _friction_refs(self) -> None:
+        """Each tyre pair's friction reference from its contact's slip speed now."""
+        m, d, lo = self.model, self.data, self.lo
+        j = lo.dadr
+        xm = d.xmat[lo.base]
+        c, s = float(xm[0]), float(xm[3])
+        vx, vy, w = float(d.qvel[j]), float(d.qvel[j + 1]), float(d.qvel[j + 5])
+        fwd, lat = vx * c + vy * s, -vx * s + vy * c
+        r = lo.radius
+        for wheel, i, sliding in self._slide:
+            ax, ay = wheel.anchor[0], wheel.anchor[1]
+            slip = math.hypot(fwd - w * ay - r * float(d.qvel[wheel.dadr]), lat + w * ax)
+            ref = sliding if slip > SLIDE_SPEED else (0.0, 0.0)
+            if m.pair_solreffriction[i, 0] != ref[0] or m.pair_solreffriction[i, 1] != ref[1]:
+                m.pair_solreffriction[i] = ref
 
     def _floor(self) -> None:
         """Each tyre's friction: patch_mu where its axle is over the patch, else its own mu."""
@@ -131,8 +154,7 @@ class MujocoPlant:
             a = d.xanchor[w.joint]
             x, y = float(a[0]), float(a[1])
             on = p.patch_x_min <= x <= p.patch_x_max and p.patch_y_min <= y <= p.patch_y_max
-            for gid in w.geoms:
-                m.geom_friction[gid, 0] = p.patch_mu if on else mu
+            _grip_of(m, w, p.patch_mu if on else mu)
 
     def step(self, t: float, h: float, tau_R: float, tau_L: float) -> None:
         """Advance from t to t + h (s) with the commanded torques (N.m) held: the motors apply
@@ -254,9 +276,19 @@ class MujocoPlant:
         self.sensors.set_state(st["sensors"])
         if self._patch:
             self._floor()
+        if self._slide:
+            self._friction_refs()
         # positions and velocities as saved: the derived quantities follow from them
         mj.mj_forward(m, d)
         self.y = tuple(float(v) for v in st["y"])
+
+
+def _grip_of(m, w, mu: float) -> None:
+    """Friction coefficient mu for a wheel's tyre: its geoms' and its explicit contact pairs'."""
+    for gid in w.geoms:
+        m.geom_friction[gid, 0] = mu
+    for i in w.pairs:
+        m.pair_friction[i, 0] = m.pair_friction[i, 1] = mu
 
 
 def _fwd(w: Sequence[float], a: Sequence[float], M: Sequence[float], c: float, s: float) -> float:

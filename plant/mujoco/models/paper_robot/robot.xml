@@ -15,9 +15,10 @@
     <default class="tyre">
       <!-- a sphere of the wheel's radius: one contact point under the axle, as the paper's
            rolling constraint has it (a cylinder's contacts sit on its two rims and scrub
-           yaw). priority 1 over the floor: the contact takes the tyre's friction. -->
-      <geom type="sphere" size="0.15" condim="3" friction="0.9 0.005 0.0001" priority="1"
-            contype="1" conaffinity="0" group="3" rgba="0 0 0 0"/>
+           yaw). It touches the floor only through the explicit <pair> of scene.xml, whose
+           slow friction reference keeps a sliding tyre on the floor (docs/mujoco.md) -->
+      <geom type="sphere" size="0.15" condim="3" friction="0.9 0.005 0.0001"
+            contype="0" conaffinity="0" group="3" rgba="0 0 0 0"/>
     </default>
     <default class="caster">
       <!-- frictionless: condim 1 and priority 2, so the floor's friction is not used -->
