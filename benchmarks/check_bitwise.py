@@ -98,6 +98,8 @@ def inprocess(out: Path, stop_time: float = 5.0) -> int:
     arrays = {}
     for name in scn.available():
         sc = scn.load(name)
+        if sc.plant_model != "wmr":
+            continue    # the MuJoCo plant's runs are not the base's: tests/test_mujoco*.py check them
         for c in registry.names():
             res = run_closed_loop(c, None, min(stop_time, sc.stop_time), sc.step or 1e-3, plant=sc.plant,
                                   ctrl=sc.controller_params(c), controller_period=sc.controller_period,

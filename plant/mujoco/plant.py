@@ -67,6 +67,7 @@ class MujocoPlant:
         m.opt.gravity[:] = (g * s * math.cos(p.slope_dir), g * s * math.sin(p.slope_dir), -g * math.cos(p.slope))
         for w, mu in ((lo.R, p.mu_R), (lo.L, p.mu_L)):
             _grip_of(m, w, mu)
+        self._mu = [p.mu_R, p.mu_L]     # each tyre's friction coefficient now (the patch changes it)
         self.data = mj.MjData(m)
         self._state_spec = getattr(mj.mjtState, STATE_KIND)
         self.sensors = Sensors(p)
@@ -77,6 +78,8 @@ class MujocoPlant:
         # (wheel, pair, its sliding reference) of every tyre pair with its own solreffriction
         self._slide = tuple((w, i, (float(m.pair_solreffriction[i, 0]), float(m.pair_solreffriction[i, 1])))
                             for w in (lo.R, lo.L) for i in w.pairs if any(m.pair_solreffriction[i]))
+        self._sliding = [True] * len(self._slide)     # as the MJCF has them; the first step sets them
+        self._tyre = {g: k for k, w in enumerate((lo.R, lo.L)) for g in w.geoms}
         self._n: dict = {}
         self._f6 = self.data.qfrc_applied[:0].copy()   # a float64 buffer without importing numpy
         self._f6.resize(6, refcheck=False)
@@ -135,26 +138,30 @@ class MujocoPlant:
         """Each tyre pair's friction reference from its contact's slip speed now."""
         m, d, lo = self.model, self.data, self.lo
         j = lo.dadr
-        xm = d.xmat[lo.base]
-        c, s = float(xm[0]), float(xm[3])
-        vx, vy, w = float(d.qvel[j]), float(d.qvel[j + 1]), float(d.qvel[j + 5])
+        xm = d.xmat[lo.base].tolist()
+        qv = d.qvel.tolist()
+        c, s = xm[0], xm[3]
+        vx, vy, w = qv[j], qv[j + 1], qv[j + 5]
         fwd, lat = vx * c + vy * s, -vx * s + vy * c
         r = lo.radius
-        for wheel, i, sliding in self._slide:
+        modes = self._sliding
+        for k, (wheel, i, sliding) in enumerate(self._slide):
             ax, ay = wheel.anchor[0], wheel.anchor[1]
-            slip = math.hypot(fwd - w * ay - r * float(d.qvel[wheel.dadr]), lat + w * ax)
-            ref = sliding if slip > SLIDE_SPEED else (0.0, 0.0)
-            if m.pair_solreffriction[i, 0] != ref[0] or m.pair_solreffriction[i, 1] != ref[1]:
-                m.pair_solreffriction[i] = ref
+            on = math.hypot(fwd - w * ay - r * qv[wheel.dadr], lat + w * ax) > SLIDE_SPEED
+            if on != modes[k]:
+                m.pair_solreffriction[i] = sliding if on else (0.0, 0.0)
+                modes[k] = on
 
     def _floor(self) -> None:
         """Each tyre's friction: patch_mu where its axle is over the patch, else its own mu."""
         p, m, d, lo = self.p, self.model, self.data, self.lo
-        for w, mu in ((lo.R, p.mu_R), (lo.L, p.mu_L)):
-            a = d.xanchor[w.joint]
-            x, y = float(a[0]), float(a[1])
+        for k, (w, mu) in enumerate(((lo.R, p.mu_R), (lo.L, p.mu_L))):
+            x, y, _ = d.xanchor[w.joint].tolist()
             on = p.patch_x_min <= x <= p.patch_x_max and p.patch_y_min <= y <= p.patch_y_max
-            _grip_of(m, w, p.patch_mu if on else mu)
+            now = p.patch_mu if on else mu
+            if now != self._mu[k]:
+                _grip_of(m, w, now)
+                self._mu[k] = now
 
     def step(self, t: float, h: float, tau_R: float, tau_L: float) -> None:
         """Advance from t to t + h (s) with the commanded torques (N.m) held: the motors apply
@@ -229,20 +236,21 @@ class MujocoPlant:
 
     def _grip(self) -> Tuple[float, float]:
         """|tangential| / (mu normal) of each tyre's contacts with the floor (0 without one)."""
-        mj, m, d, lo = self.mj, self.model, self.data, self.lo
-        out = []
-        for w in (lo.R, lo.L):
-            fn = ft = mu = 0.0
-            for i in range(d.ncon):
-                con = d.contact[i]
-                if con.geom1 in w.geoms or con.geom2 in w.geoms:
-                    mj.mj_contactForce(m, d, i, self._f6)
-                    f = self._f6.tolist()
-                    fn += f[0]
-                    ft += math.hypot(f[1], f[2])
-                    mu = float(con.friction[0])
-            out.append(ft / (mu * fn) if fn > 0.0 and mu > 0.0 else 0.0)
-        return out[0], out[1]
+        mj, m, d = self.mj, self.model, self.data
+        if not d.ncon:
+            return 0.0, 0.0
+        fn, ft = [0.0, 0.0], [0.0, 0.0]
+        tyre = self._tyre
+        con = d.contact
+        for i, (g1, g2) in enumerate(con.geom.tolist()):
+            k = tyre.get(g1, tyre.get(g2))
+            if k is not None:
+                mj.mj_contactForce(m, d, i, self._f6)
+                f = self._f6.tolist()
+                fn[k] += f[0]
+                ft[k] += math.hypot(f[1], f[2])
+        mu = self._mu
+        return tuple(ft[k] / (mu[k] * fn[k]) if fn[k] > 0.0 and mu[k] > 0.0 else 0.0 for k in (0, 1))
 
     def outputs(self) -> Tuple[float, ...]:
         """Output values now, in MUJOCO_OUTPUT_NAMES order: the first N_MEASURED as the sensors
