@@ -1,5 +1,5 @@
 <!-- The paper robot (section 4 of the paper; plant/robot.py WmrParams) as a MuJoCo model.
-     Every mass, inertia and friction value and where it comes from: README.md beside this file.
+     Every mass, inertia and friction value and where it comes from: docs/mujoco.md, "The shipped robot".
      Frames: x forward (the heading), y to the left, z up; the base body's origin is M, the
      midpoint of the wheel axes, at the axle height r = 0.15 m. -->
 <mujoco model="paper_robot">

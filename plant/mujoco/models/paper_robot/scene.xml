@@ -8,7 +8,8 @@
           iterations="50" tolerance="1e-10" gravity="0 0 -9.81"/>
 
   <worldbody>
-    <!-- friction below the tyres': the tyres' priority decides the contact's friction anyway -->
+    <!-- the casters touch it frictionless (their condim 1 and priority); the tyres only through
+         the pairs below -->
     <geom name="floor" type="plane" size="0 0 0.05" friction="0.9 0.005 0.0001" contype="1" conaffinity="1"
           rgba="0.8 0.8 0.8 1"/>
   </worldbody>
