@@ -204,7 +204,7 @@ def test_a_bad_mjcf_is_refused_naming_the_element(tmp_path, edit, names, message
 
 def test_the_default_run_path_never_imports_mujoco():
     code = ("import sys; import cosim.run, cosim.engine.inprocess, cosim.engine.runner, fmu_src.adapters, "
-            "fmu_src.adapters3, plant.mujoco.plant, fmu_src.mujoco_core\n"
+            "fmu_src.adapters3, plant.mujoco.plant, fmu_src.cores.mujoco\n"
             "from cosim.engine.inprocess import run_closed_loop\n"
             "run_closed_loop('asmc', stop_time=0.01)\n"
             "from cosim import scenarios; scenarios.load('paper-circle')\n"

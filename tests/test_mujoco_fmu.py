@@ -1,4 +1,4 @@
-"""MujocoPlant.fmu (fmu_src/mujoco_core.py) and the agreement of the two physics.
+"""MujocoPlant.fmu (fmu_src/cores/mujoco.py) and the agreement of the two physics.
 
 The FMUs are the session's build (tests/conftest.py); every test here builds or runs FMUs,
 or simulates 20 s, so all are slow.

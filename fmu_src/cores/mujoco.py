@@ -2,8 +2,8 @@
 
 Its variables are WmrPlant's inputs and outputs (with the tyre outputs after them), the
 numbers of plant/mujoco/params.py MujocoParams and the texts of MjcfNames as String
-parameters.  The shipped MJCF travels in the FMU's resources (fmu_src/build.py adds
-plant/mujoco/models/ to it); a relative ``mjcf`` is looked up there first.
+parameters.  The shipped MJCF travels in the FMU's resources (RESOURCES, which
+fmu_src/build.py adds: resources/paper_robot/...); a relative ``mjcf`` is looked up there first.
 
 mujoco itself is not bundled: the FMU imports it from the host's Python, at exit of
 Initialization Mode, and reports through the FMI logger, with status error, when that
@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import math
 
-from fmu_src.core import AdapterCore, WmrPlantCore, _named
+from fmu_src.core import AdapterCore, named
+from fmu_src.cores.plant import WmrPlantCore
 from plant.mujoco import MujocoUnavailable
 from plant.mujoco import plant as mplant
 from plant.mujoco.loader import MjcfError
-from plant.mujoco.params import MjcfNames, MujocoParams
-
-MODEL_ID = "MujocoPlant"
+from plant.mujoco.params import MODEL_DIR, MjcfNames, MujocoParams
 
 
 class MujocoPlantCore(AdapterCore):
@@ -29,7 +28,11 @@ class MujocoPlantCore(AdapterCore):
     PARAMS = MujocoParams
     STRING_PARAMS = MjcfNames.describe()
     INPUTS = WmrPlantCore.INPUTS
-    OUTPUTS = _named(mplant.MUJOCO_OUTPUT_NAMES, mplant.MUJOCO_OUTPUT_UNITS, mplant.MUJOCO_OUTPUT_DOCS)
+    OUTPUTS = named(mplant.MUJOCO_OUTPUT_NAMES, mplant.MUJOCO_OUTPUT_UNITS, mplant.MUJOCO_OUTPUT_DOCS)
+    # (file, name in the FMU) of the shipped MJCF: in the FMU's own resources, as its bundled code
+    # may run from another FMU's folder (equal package names); empty inside an FMU
+    RESOURCES = tuple((f, f"resources/{f.relative_to(MODEL_DIR).as_posix()}")
+                      for f in sorted(MODEL_DIR.rglob("*.xml")))
     DESCRIPTION = ("Differential-drive WMR in MuJoCo (contact friction under each tyre), from the shipped "
                    "MJCF of the paper robot or the String parameter mjcf; the same inputs, outputs and "
                    "sensor model as WmrPlant. Needs the mujoco package in the host's Python")
@@ -73,6 +76,3 @@ class MujocoPlantCore(AdapterCore):
         self._plant.set_state(st)
         self._y = list(self._plant.outputs())
 
-
-# model identifier -> behaviour, merged into the adapters' CORES
-MUJOCO_CORES = {MODEL_ID: MujocoPlantCore}
