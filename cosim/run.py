@@ -122,9 +122,10 @@ def _list() -> int:
     for name in scn.available():
         sc = scn.load(name)
         print(f"  {name:<20} {sc.stop_time:>5.0f} s  {sc.description}")
-    for table, title in (("plant", "plant"), *((c, f"{c} (and controller.)") for c in registry.names())):
+    for table, title, model in (("plant", "plant", "wmr"), ("plant", 'plant] model = "mujoco" [--plant mujoco', "mujoco"),
+                                *((c, f"{c} (and controller.)", "wmr") for c in registry.names())):
         print(f"\n[{title}] parameters:")
-        for name, meta in scn.param_meta(table).items():
+        for name, meta in scn.param_meta(table, model).items():
             print(f"  {name:<16} {meta.get('unit', ''):<7} {meta['doc']}")
     return 0
 
