@@ -74,8 +74,11 @@ def _check_scenario(sc: scn.Scenario) -> None:
     for table, vals in (("plant", sc.plant), ("controller", sc.controller), *sc.per_controller.items()):
         metas = {}
         for t in (registry.names() if table == "controller" else [table]):
-            metas.update(scn.param_meta(t))
+            metas.update(scn.param_meta(t, sc.plant_model))
         for k, v in vals.items():
+            if metas[k].get("text"):     # the MuJoCo plant's MJCF names
+                assert isinstance(v, str), (table, k, v)
+                continue
             assert check_value(k, v, metas[k]) is None, (table, k, v)
 
 
