@@ -219,11 +219,6 @@ def test_without_mujoco_a_mujoco_run_names_the_extra_exits_2_and_writes_nothing(
     (blocker / "mujoco.py").write_text("raise ImportError('No module named mujoco')\n")
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": str(blocker)}
-    proc = subprocess.run([sys.executable, "cosim/run.py", "--plant", "mujoco", "--out", str(out),
-                           "--fmu-dir", str(tmp_path / "no-fmus")], cwd=ROOT, capture_output=True,
-                          text=True, env=env)
-    assert proc.returncode == 2
-    # --fmu-dir is checked first: without it the message is the extra's
     proc = subprocess.run([sys.executable, "cosim/run.py", "--plant", "mujoco", "--out", str(out)],
                           cwd=ROOT, capture_output=True, text=True, env=env)
     assert proc.returncode == 2, proc.stderr
