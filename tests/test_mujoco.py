@@ -106,7 +106,7 @@ def test_free_wheels_roll_down_a_slope_with_the_rolling_acceleration():
 
 
 def test_a_patch_without_grip_spins_the_wheels_and_grip_returns_after_it():
-    pl = _plant(patch_mu=0.0, patch_x_min=0.2, patch_x_max=0.6)
+    pl = _plant(patch_mu=0.01, patch_x_min=0.2, patch_x_max=0.6, patch_y_min=-1.0, patch_y_max=1.0)
     y = _run(pl, 0.55, 3.0, 3.0)                  # about 0.25 m: on the patch
     assert 0.2 < y["x"] < 0.6
     on = _run(pl, 0.2, 3.0, 3.0)
@@ -152,7 +152,8 @@ def test_a_tyre_sliding_at_tens_of_metres_per_second_stays_on_the_floor():
 
 def test_get_and_set_state_through_json_replay_bit_for_bit():
     lab = dict(sigma_pose=0.002, sigma_vel=0.02, encoder_cpr=2048, tau_limit=20.0, motor_lag=0.01,
-               sensor_period=0.002, dist_on=1, patch_x_min=0.1, patch_x_max=0.3, patch_mu=0.3)
+               sensor_period=0.002, dist_on=1, patch_x_min=0.1, patch_x_max=0.3, patch_y_min=-1.0, patch_y_max=1.0,
+               patch_mu=0.3)
     pl = _plant(**lab)
     _run(pl, 0.3, 4.0, 3.0)
     saved = json.loads(json.dumps(pl.get_state()))
@@ -235,8 +236,8 @@ def test_a_scenario_sets_the_plant_model_and_checks_its_table(tmp_path):
     assert sc.plant_model == "mujoco" and sc.plant["mu_R"] == 0.5
     assert sc.plant["mjcf"] == str((tmp_path / "my.xml").resolve())   # beside the scenario
     bad = tmp_path / "bad.toml"
-    bad.write_text('[plant]\nmodel = "wmr"\nmu_R = 0.5\n')            # not a WmrPlant parameter
-    with pytest.raises(scn.ScenarioError, match="no parameter 'mu_R'"):
+    bad.write_text('[plant]\nmodel = "wmr"\nphysics_step = 0.001\n')   # not a WmrPlant parameter
+    with pytest.raises(scn.ScenarioError, match="no parameter 'physics_step'"):
         scn.load(str(bad))
     bad.write_text('[plant]\nmodel = "gazebo"\n')
     with pytest.raises(scn.ScenarioError, match="'gazebo' is not a plant"):

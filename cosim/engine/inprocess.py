@@ -52,7 +52,6 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
         pl = make_plant(plant or {})
     else:
         pl = Plant(PlantParams.from_dict(plant or {}))
-    names = getattr(pl, "OUTPUT_NAMES", OUTPUT_NAMES)
     pl.reset(t0)
     law = make_controller(controller, ctrl)
     if reference is not None:
@@ -79,6 +78,7 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
         diags.append(diag_of(law.diag))
         if k < n:
             plant_step(t, step, tau[0], tau[1])
+    names = pl.output_names      # OUTPUT_NAMES, and the tyre outputs after them for a tyre plant
     rows_np = _array(rows, len(names))
     taus_np = _array(taus, 2)
     diags_np = _array(diags, len(diag_names))

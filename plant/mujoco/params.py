@@ -1,14 +1,12 @@
 """Parameters of the MuJoCo plant: numbers (MujocoParams) and the MJCF's names (MjcfNames).
 
-The start pose, the disturbance (27), the lab's actuators and sensors are the fields of
-plant/wmr.py PlantParams of the same name, declared there once and copied here with their
-unit, meaning and range (``_same``): a scenario's [plant] table means the same on both plants.
-The rigid body comes from the MJCF, not from parameters; the tyres' friction and the floor
-(patches, slope) are the names agreed for the tyre plant of issue 32.
+The start pose, the disturbance (27), the tyres' friction and the floor (patch, slope), the
+lab's actuators and sensors are the fields of plant/wmr.py PlantParams of the same name,
+declared there once and copied here with their unit, meaning and range (``_same``): a
+scenario's [plant] table means the same on both plants.  The rigid body comes from the MJCF.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Tuple
@@ -21,7 +19,8 @@ DEFAULT_MJCF = MODEL_DIR / "paper_robot" / "scene.xml"   # the shipped paper rob
 DEFAULT_MJCF_NAME = "paper_robot/scene.xml"              # its name under models/ (and in the FMU)
 
 # PlantParams fields the MuJoCo plant has too, with the same meaning
-SHARED = ("x0", "y0", "theta0",
+SHARED = ("x0", "y0", "theta0", "mu_R", "mu_L", "patch_mu", "patch_x_min", "patch_x_max", "patch_y_min",
+          "patch_y_max", "slope", "slope_dir",
           "dist_on", "dist_t_on", "dist_bias_R", "dist_bias_L", "dist_amp_R", "dist_amp_L", "dist_freq",
           "tau_limit", "motor_lag", "noise_seed", "sigma_pose", "sigma_theta", "sigma_vel", "sigma_omega",
           "sigma_acc", "encoder_cpr", "sensor_period")
@@ -44,18 +43,16 @@ class MujocoParams(Params):
     x0: float = _same("x0")
     y0: float = _same("y0")
     theta0: float = _same("theta0")
-    # --- tyres and floor (the names of the tyre plant, issue 32) --------------------------
-    mu_R: float = param(0.9, "1", "friction coefficient of the right tyre on the floor", lo=0.0)
-    mu_L: float = param(0.9, "1", "friction coefficient of the left tyre on the floor", lo=0.0)
-    patch_mu: float = param(0.15, "1", "friction coefficient of both tyres on the floor patch", lo=0.0)
-    patch_x_min: float = param(0.0, "m", "floor patch: lowest x (no patch when patch_x_min >= patch_x_max)")
-    patch_x_max: float = param(0.0, "m", "floor patch: highest x")
-    patch_y_min: float = param(-1e3, "m", "floor patch: lowest y")
-    patch_y_max: float = param(1e3, "m", "floor patch: highest y")
-    slope: float = param(0.0, "rad", "inclination of the floor", lo=-0.5 * math.pi, hi=0.5 * math.pi,
-                         lo_open=True, hi_open=True)
-    slope_dir: float = param(0.0, "rad", "direction in the floor's x-y frame in which it descends "
-                             "(0: downhill along +x, pi/2: along +y)")
+    # --- tyres and floor, as the tyre plant of WmrPlant (issue 32) has them ---------------
+    mu_R: float = _same("mu_R")
+    mu_L: float = _same("mu_L")
+    patch_mu: float = _same("patch_mu")
+    patch_x_min: float = _same("patch_x_min")
+    patch_x_max: float = _same("patch_x_max")
+    patch_y_min: float = _same("patch_y_min")
+    patch_y_max: float = _same("patch_y_max")
+    slope: float = _same("slope")
+    slope_dir: float = _same("slope_dir")
     # --- the physics engine ----------------------------------------------------------------
     physics_step: float = param(5e-4, "s", "longest MuJoCo time step; a communication step is cut into "
                                 "equal steps no longer than this (docs/mujoco.md)", lo=0.0, hi=0.1,
@@ -83,7 +80,7 @@ class MujocoParams(Params):
 
     @property
     def has_patch(self) -> bool:
-        return self.patch_x_min < self.patch_x_max and self.patch_y_min < self.patch_y_max
+        return self.patch_x_min < self.patch_x_max      # as the tyre plant: y bounds it at run time
 
     def disturbance_params(self) -> PlantParams:
         """A PlantParams with this disturbance (27) and nothing else: its WmrModel computes tau_d."""

@@ -15,19 +15,18 @@ from plant.mujoco import import_mujoco
 from plant.mujoco.loader import load
 from plant.mujoco.params import MjcfNames, MujocoParams
 from plant.sensors import Sensors
+from plant.outputs import TYRE_OUTPUT_NAMES, TYRE_OUTPUT_UNITS
 from plant.wmr import N_MEASURED, OUTPUT_DOCS, OUTPUT_NAMES, OUTPUT_UNITS, WmrModel
 
-# the tyre outputs of issue 32, after the truth outputs of WmrPlant (once WmrPlant has them
-# too, they are its own and not appended twice)
-_TYRE = (("slip_ratio_R", "1", "longitudinal slip ratio of the right tyre, (r phi_dot_R - u_R) / "
-                              "max(|r phi_dot_R|, |u_R|, 0.05 m/s), u_R its centre's forward speed"),
-         ("slip_ratio_L", "1", "longitudinal slip ratio of the left tyre (as slip_ratio_R)"),
-         ("grip_use_R", "1", "share of the grip the right tyre uses: |tangential force| / (mu N); 0 off the floor"),
-         ("grip_use_L", "1", "share of the grip the left tyre uses"))
-_NEW = tuple(t for t in _TYRE if t[0] not in OUTPUT_NAMES)
-MUJOCO_OUTPUT_NAMES = OUTPUT_NAMES + tuple(t[0] for t in _NEW)
-MUJOCO_OUTPUT_UNITS = OUTPUT_UNITS + tuple(t[1] for t in _NEW)
-MUJOCO_OUTPUT_DOCS = OUTPUT_DOCS + tuple(t[2] for t in _NEW)
+# WmrPlant's outputs, then its tyre outputs (plant/outputs.py), as MuJoCo measures them
+_TYRE_DOCS = ("longitudinal slip ratio of the right tyre, (r phi_dot_R - u_R) / max(|r phi_dot_R|, |u_R|, "
+              "0.05 m/s), u_R its centre's forward speed",
+              "longitudinal slip ratio of the left tyre (as slip_ratio_R)",
+              "share of the grip the right tyre uses: |tangential contact force| / (mu N); 0 off the floor",
+              "share of the grip the left tyre uses (as grip_use_R)")
+MUJOCO_OUTPUT_NAMES = OUTPUT_NAMES + TYRE_OUTPUT_NAMES
+MUJOCO_OUTPUT_UNITS = OUTPUT_UNITS + TYRE_OUTPUT_UNITS
+MUJOCO_OUTPUT_DOCS = OUTPUT_DOCS + _TYRE_DOCS
 SLIP_SPEED = 0.05      # m/s: the slip ratio's denominator never falls below it (at rest it reads 0)
 # m/s: a tyre whose contact slides faster than this takes its pair's solreffriction (the MJCF's
 # sliding reference), slower the pair's solref: stiff sticking, no lift-off when sliding (docs/mujoco.md)
@@ -57,6 +56,7 @@ class MujocoPlant:
     def __init__(self, p: MujocoParams = MujocoParams(), names: MjcfNames = MjcfNames(),
                  resources: Optional[str] = None):
         self.p, self.names = p, names
+        self.output_names = MUJOCO_OUTPUT_NAMES
         mj = self.mj = import_mujoco()
         lo = self.lo = load(names, resources)
         m = self.model = lo.model
