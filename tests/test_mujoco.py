@@ -137,6 +137,40 @@ def test_at_the_grip_limit_the_acceleration_is_mu_times_the_wheels_load():
     assert a_sim == pytest.approx(a, rel=0.01)
 
 
+def test_at_the_grip_limit_mujoco_accelerates_as_the_tyre_plant_with_the_axle_inertia_in_the_wheel(tmp_path):
+    """Issue 34's 10 % at the grip limit: both wheels spinning (8 N.m and 5 N.m on mu 0.3). The
+    tyre plant (WmrPlant, tyre_model = 1, its caster and CoM height set to the MJCF's) counts the
+    whole I_w's spin-up against the chassis; with I_w in the wheel body (no armature) MuJoCo gives
+    its acceleration within 0.2 %. The shipped MJCF's armature has no chassis reaction (the test
+    above): its figure is 15 % lower at 8 N.m, and what it misses is that reaction."""
+    from plant.wmr import Plant, PlantParams
+    robot = (DEFAULT_MJCF.parent / "robot.xml").read_text()
+    moved = robot.replace('armature="0.0775"', 'armature="0"').replace('diaginertia="0.05 0.0225 0.05"',
+                                                                     'diaginertia="0.05 0.1 0.05"')
+    assert moved.count('"0.05 0.1 0.05"') == 2
+    (tmp_path / "robot.xml").write_text(moved)
+    (tmp_path / "scene.xml").write_text(DEFAULT_MJCF.read_text())
+    z_c = (PAPER.m_G * (PAPER.r - 0.08) + 2 * PAPER.m_w * PAPER.r) / (PAPER.m_G + 2 * PAPER.m_w)
+
+    def accel(pl, tau):
+        names = pl.output_names
+        for k in range(300):
+            pl.step(k * 1e-3, 1e-3, tau, tau)
+        v0 = pl.outputs()[names.index("v")]
+        for k in range(300, 1000):
+            pl.step(k * 1e-3, 1e-3, tau, tau)
+        y = dict(zip(names, pl.outputs()))
+        assert y["slip_ratio_R"] > 0.3                   # spinning: at the grip limit
+        return (y["v"] - v0) / 0.7
+
+    for tau in (8.0, 5.0):
+        tyre = accel(Plant(PlantParams(**FLAT, slip_on=0, tyre_model=1, mu_R=0.3, mu_L=0.3, caster_x=0.45,
+                                       h_G=z_c, m11_wheel_term=M11_WHEEL_DERIVED)), tau)
+        moved_pl = MujocoPlant(MujocoParams(**FLAT, mu_R=0.3, mu_L=0.3), MjcfNames(mjcf=str(tmp_path / "scene.xml")))
+        assert accel(moved_pl, tau) == pytest.approx(tyre, rel=0.002)
+        assert accel(_plant(mu_R=0.3, mu_L=0.3), tau) < tyre
+
+
 def test_a_tyre_sliding_at_tens_of_metres_per_second_stays_on_the_floor():
     pl = _plant(mu_R=0.3, mu_L=0.3)
     lo, rise = pl.lo, 0.0
