@@ -276,3 +276,16 @@ def test_a_scenario_sets_the_plant_model_and_checks_its_table(tmp_path):
     bad.write_text('[plant]\nmodel = "gazebo"\n')
     with pytest.raises(scn.ScenarioError, match="'gazebo' is not a plant"):
         scn.load(str(bad))
+
+
+def test_a_wmr_scenario_on_the_mujoco_plant_drops_only_the_contact_laws(capsys):
+    from cosim import scenarios as scn
+    from cosim.engine.checks import UsageError
+    from cosim.engine.plants import apply_plant
+    sc = scn.Scenario(name="s", path=Path("s.toml"), plant={"x0": 1.0, "tyre_model": 1, "slip_on": 0, "mu_R": 0.5})
+    apply_plant([sc], "mujoco")
+    assert sc.plant_model == "mujoco" and sc.plant == {"x0": 1.0, "mu_R": 0.5}
+    assert "tyre_model" in capsys.readouterr().err
+    body = scn.Scenario(name="b", path=Path("b.toml"), plant={"m_G": 12.0})     # the MJCF is the body
+    with pytest.raises(UsageError, match="no parameter 'm_G'"):
+        apply_plant([body], "mujoco")

@@ -9,6 +9,7 @@ paper's plant never imports mujoco.
 from __future__ import annotations
 
 import importlib.util
+import sys
 from typing import List, Optional, Sequence
 
 from cosim import scenarios as scn
@@ -29,12 +30,23 @@ def _parse_value(text: str, table: str, name: str, plant_model: str):
     raise UsageError(f"--set value {text!r} is not a number")
 
 
+# WmrPlant's wheel-floor laws: the slips (28) and the brush tyres. On the MuJoCo plant its contacts
+# take their place, so a scenario written for WmrPlant runs there without them (said on stderr)
+CONTACT_LAWS = ("slip_on", "slip_t_on", "slip_amp_R", "slip_amp_L", "slip_freq", "eta_dot_slip", "slip_onset",
+                "slip_ramp_time", "tyre_model", "caster_x", "h_G", "tyre_c_slip", "tyre_v_reg")
+
+
 def apply_plant(scenarios: List[scn.Scenario], plant: Optional[str]) -> None:
     """--plant: the plant model of every scenario (None: each scenario's own)."""
     if plant is None:
         return
     for sc in scenarios:
         if sc.plant_model != plant:
+            dropped = [k for k in CONTACT_LAWS if k in sc.plant] if plant == "mujoco" else []
+            if dropped:
+                sc.plant = {k: v for k, v in sc.plant.items() if k not in dropped}
+                print(f"note: scenario {sc.name} on the MuJoCo plant: its contacts replace WmrPlant's "
+                      f"{', '.join(dropped)}", file=sys.stderr)
             try:
                 scn.check_params(f"--plant {plant}: scenario {sc.name}", "plant", sc.plant, plant)
             except scn.ScenarioError as exc:
