@@ -105,6 +105,7 @@ class MujocoPlant:
         d.time = t0
         self.t = self.t_sample = t0
         self.tau = (0.0, 0.0)
+        mj.mj_forward(m, d)               # the pose the floor's friction is looked up at
         self._set_inputs(t0, 0.0, 0.0)
         mj.mj_forward(m, d)
         self.theta = p.theta0
