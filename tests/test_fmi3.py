@@ -28,7 +28,8 @@ from cosim.engine import system
 from cosim.engine import CosimError, FmuInstance, Master
 
 ROOT = Path(__file__).resolve().parent.parent
-MODELS = ("WmrPlant", "AsmcController", "DosmController")
+MODELS = ("WmrPlant", "AsmcController", "DosmController", "MujocoPlant")
+PLANTS = ("WmrPlant", "MujocoPlant")
 H = system.STEP
 OK, ERROR = 0, 3
 POSE = ("x", "y", "theta")
@@ -193,7 +194,11 @@ def _xml_variables(path: Path):
             typed = next(iter(sv))
             out[sv.get("name")] = (typed.tag, {**sv.attrib, **typed.attrib})
         return out, root
-    return {v.get("name"): (v.tag, dict(v.attrib)) for v in root.find("ModelVariables")}, root
+    out = {}
+    for v in root.find("ModelVariables"):
+        start = v.find("Start")      # a String's start is an element of its own in FMI 3.0
+        out[v.get("name")] = (v.tag, {**v.attrib, **({"start": start.get("value")} if start is not None else {})})
+    return out, root
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -206,7 +211,7 @@ def test_fmi3_variables_are_the_fmi2_variables(built, fmus3, model):
     assert v3.pop("time") == ("Float64", {"name": "time", "valueReference": "0", "description": "simulation time",
                                           "causality": "independent", "variability": "continuous", "unit": "s"})
     assert list(v3) == list(v2)
-    tags = {"Real": "Float64", "Integer": "Int32"}
+    tags = {"Real": "Float64", "Integer": "Int32", "String": "String"}
     keys = ("causality", "variability", "unit", "min", "max", "start", "description")
     for name, (tag2, a2) in v2.items():
         tag3, a3 = v3[name]
@@ -230,9 +235,9 @@ def _drive(inst, model, k0, k1):
     rows = []
     for k in range(k0, k1):
         t = k * H
-        vals = [1.0 + 0.5 * math.sin(7 * t + i) for i in range(len(ins))] if model != "WmrPlant" else \
+        vals = [1.0 + 0.5 * math.sin(7 * t + i) for i in range(len(ins))] if model not in PLANTS else \
                [2.0 * math.sin(3 * t), 1.5 * math.cos(2 * t)]
-        if model != "WmrPlant":       # a plausible measurement: the robot near the circle's start
+        if model not in PLANTS:       # a plausible measurement: the robot near the circle's start
             vals[:3] = [5.0 + 0.01 * k * H, -3.2 + 0.2 * t, math.pi / 2]
         assert inst.set_float64(ins, vals) == OK
         assert inst.do_step(t) == OK, inst.log
