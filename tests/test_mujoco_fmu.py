@@ -168,3 +168,20 @@ def test_a_mujoco_run_and_its_ssp_through_run_py(fmu_dir, tmp_path):
     b = json.loads((tmp_path / "ssp-out" / "metrics.json").read_text())[0]
     same = [k for k in a if k.endswith(("_m", "_Nm", "_fraction", "_per_s"))]
     assert a["peak_torque_Nm"] > 0 and {k: a[k] for k in same} == {k: b[k] for k in same}   # the same system
+
+
+def test_without_mujoco_in_the_host_the_fmu_reports_an_error_and_the_host_goes_on(fmu_dir, tmp_path):
+    blocker = tmp_path / "blocked"
+    blocker.mkdir()
+    (blocker / "mujoco.py").write_text("raise ImportError('No module named mujoco')\n")
+    code = ("import sys\nfrom pathlib import Path\nfrom cosim.engine import CosimError, Master\n"
+            "from cosim.engine.system import closed_loop\n"
+            f"inst, conn = closed_loop('asmc', Path({str(fmu_dir)!r}), {{}}, {{}}, plant_model='mujoco')\n"
+            "m = Master(inst, 1e-3, connections=conn)\n"
+            "try:\n    m.initialize()\nexcept CosimError as exc:\n    print('REFUSED', exc)\n"
+            "finally:\n    m.close()\nprint('HOST ALIVE')\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(blocker)})
+    assert proc.returncode == 0, proc.stderr
+    assert "REFUSED" in proc.stdout and "fmi2ExitInitializationMode returned error" in proc.stdout
+    assert 'pip install -e ".[mujoco]"' in proc.stdout and "HOST ALIVE" in proc.stdout
