@@ -432,3 +432,24 @@ def test_ideal_sensors_with_a_sample_period_hold_the_truth_of_the_last_sample():
         truth.append(pl.state[0])
     assert xs[:4] == [0.0] * 4 and truth[3] > 0.0          # held at the start's x = 0
     assert xs[4] == truth[4] and xs[5] == truth[4]          # the sample at 5 ms, then held
+
+
+def test_recorded_d1_is_the_truth_s_and_equals_the_controller_s_under_perfect_sensors(fmu_dir, tmp_path):
+    """D1_true = -lambda x1 of the plant's true pose (issue 32 item 5): with the paper's perfect
+    sensors the P the law used is the true P, so it equals the controller's own D1; with the lab's
+    sensors it does not, and xi2 - D1 is no longer 0 by construction."""
+    from cosim.engine.runner import run_one
+    from cosim.record import read_signals
+    got = {}
+    for name in ("paper-circle", "lab-circle"):
+        r = run_one(scn.load(name), "asmc", step=1e-3, stop_time=0.3, fmu_dir=fmu_dir, out_dir=tmp_path)
+        assert r.status == "ok", r.error
+        _, got[name] = read_signals(tmp_path / r.recording)
+        assert not {"slip_ratio_R", "grip_use_R"} & got[name].keys()
+    # the last row holds the plant at the stop time and the controller's sample before it (no
+    # step starts at the stop time): compared up to it
+    paper, lab = ({n: v[:-1] for n, v in got[s].items()} for s in ("paper-circle", "lab-circle"))
+    for k in (1, 2):
+        np.testing.assert_allclose(paper[f"D1_true_{k}"], paper[f"D1_{k}"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(paper[f"xi2_err_{k}"], paper[f"xi2_{k}"] - paper[f"D1_{k}"], rtol=0, atol=1e-9)
+        assert np.max(np.abs(lab[f"D1_true_{k}"] - lab[f"D1_{k}"])) > 1e-4
