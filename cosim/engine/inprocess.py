@@ -37,7 +37,7 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
                     step: float = 1e-3, plant: Optional[Dict] = None,
                     ctrl: Optional[Dict] = None, t0: float = 0.0,
                     controller_period: Optional[float] = None,
-                    reference=None) -> Dict[str, np.ndarray]:
+                    reference=None, plant_model: str = "wmr") -> Dict[str, np.ndarray]:
     """Simulate and return arrays: time, plant outputs, tau_R, tau_L and the diagnostics.
 
     ``trajectory`` (a built-in curve id) overrides the controller's own ``trajectory``.
@@ -45,8 +45,13 @@ def run_closed_loop(controller: str = "asmc", trajectory: Optional[int] = None, 
     many seconds and its torque holds in between, the master's multirate schedule.
     ``reference``: a controller.paths Path fed as the reference inputs (as from the
     ReferenceGenerator FMU, the controller at trajectory = 0) instead of a built-in curve.
+    ``plant_model``: "wmr" (plant/wmr.py) or "mujoco" (plant/mujoco, ``plant`` its parameters).
     """
-    pl = Plant(PlantParams.from_dict(plant or {}))
+    if plant_model == "mujoco":
+        from plant.mujoco.plant import make_plant
+        pl = make_plant(plant or {})
+    else:
+        pl = Plant(PlantParams.from_dict(plant or {}))
     pl.reset(t0)
     law = make_controller(controller, ctrl)
     if reference is not None:
