@@ -20,6 +20,7 @@ import math
 import random
 from typing import Any, List, Optional, Sequence, Tuple
 
+from plant.outputs import N_MEASURED
 from plant.actuators import saturate  # noqa: F401  (its home before the split; tests import it here)
 
 # Measured channels that take noise, their index in plant/wmr.py OUTPUT_NAMES, and the
@@ -54,6 +55,16 @@ class Sensors:
         self.rng.seed(int(self.p.noise_seed))
         if self.cpr:
             self.counts = (math.floor(truth[PHI_R] / self.q), math.floor(truth[PHI_L] / self.q))
+
+    def sample(self, truth: Tuple[float, ...], t: float, t_sample: float,
+               held: Sequence[float]) -> Tuple[Tuple[float, ...], float]:
+        """The outputs at t (s) and the time of their last sample (s): the measured block
+        sampled every sensor_period (every step when 0) and held between samples (``held``,
+        the outputs of the last step), the truth after it; every plant steps its sensors so."""
+        period = self.p.sensor_period
+        if period <= 0.0 or t - t_sample >= period * (1.0 - 1e-9):
+            return tuple(self.measure(truth, t - t_sample)[:N_MEASURED]) + truth[N_MEASURED:], t
+        return tuple(held[:N_MEASURED]) + truth[N_MEASURED:], t_sample
 
     def measure(self, truth: Sequence[float], h: Optional[float]) -> List[float]:
         """The measured outputs for the true ones, a sample h (s) after the last one.

@@ -12,7 +12,7 @@ Plain floats and ``math`` only: this code runs inside the plant FMU at every ste
 from __future__ import annotations
 
 import math
-from typing import Sequence, Tuple
+from typing import Tuple
 
 from plant.actuators import saturate
 from plant.outputs import N_MEASURED, OUTPUT_NAMES, TYRE_OUTPUT_NAMES
@@ -67,13 +67,7 @@ class TyrePlant:
         self.tau = (s[10], s[11])
         self.t = t + h
         truth = self._truth()
-        meas: Sequence[float]
-        if p.sensor_period <= 0.0 or self.t - self.t_sample >= p.sensor_period * (1.0 - 1e-9):
-            meas = self.sensors.measure(truth, self.t - self.t_sample)[:N_MEASURED]
-            self.t_sample = self.t
-        else:
-            meas = self.y[:N_MEASURED]   # the sensors hold their last sample
-        self.y = tuple(meas) + truth[N_MEASURED:]
+        self.y, self.t_sample = self.sensors.sample(truth, self.t, self.t_sample, self.y)
 
     def _truth(self) -> Tuple[float, ...]:
         """True values now, in output_names order; accelerations with the torques applied

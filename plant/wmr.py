@@ -8,7 +8,7 @@ Plain floats and ``math`` only: this code runs inside the plant FMU at every ste
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Tuple
 
 from plant.actuators import rk4_lag_step, saturate
 from plant.body import State, WmrModel, _body, derivatives, rk4_step
@@ -136,13 +136,7 @@ class Plant:
         self.t = t + h
         self.tau = (s[7], s[8]) if lag else (tau_R, tau_L)
         truth = self._truth()
-        meas: Sequence[float]
-        if p.sensor_period <= 0.0 or self.t - self.t_sample >= p.sensor_period * (1.0 - 1e-9):
-            meas = self.sensors.measure(truth, self.t - self.t_sample)[:N_MEASURED]
-            self.t_sample = self.t
-        else:
-            meas = self.y[:N_MEASURED]   # the sensors hold their last sample
-        self.y = tuple(meas) + truth[N_MEASURED:]
+        self.y, self.t_sample = self.sensors.sample(truth, self.t, self.t_sample, self.y)
 
     def _truth(self) -> Tuple[float, ...]:
         """True values at the current time, in OUTPUT_NAMES order.

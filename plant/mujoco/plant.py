@@ -195,13 +195,7 @@ class MujocoPlant:
         if self.ideal:
             self.y = truth
             return
-        meas: Sequence[float]
-        if p.sensor_period <= 0.0 or self.t - self.t_sample >= p.sensor_period * (1.0 - 1e-9):
-            meas = self.sensors.measure(truth, self.t - self.t_sample)[:N_MEASURED]
-            self.t_sample = self.t
-        else:
-            meas = self.y[:N_MEASURED]   # the sensors hold their last sample
-        self.y = tuple(meas) + truth[N_MEASURED:]
+        self.y, self.t_sample = self.sensors.sample(truth, self.t, self.t_sample, self.y)
 
     # --- what the plant reports -------------------------------------------------------------
     def _truth(self) -> Tuple[float, ...]:
