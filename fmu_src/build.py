@@ -3,7 +3,7 @@
 The SSP and cross-check files that run these FMUs are written by ``python cosim/build.py``
 (``wmr-build``), which calls this module: the FMU build knows nothing of the master.
 
-Writes WmrPlant.fmu, AsmcController.fmu, DosmController.fmu and ReferenceGenerator.fmu twice: as FMI 2.0
+Writes WmrPlant.fmu, MujocoPlant.fmu (docs/mujoco.md), AsmcController.fmu, DosmController.fmu and ReferenceGenerator.fmu twice: as FMI 2.0
 co-simulation FMUs (pythonfmu) into ``build/fmus/`` and as FMI 3.0 ones (pythonfmu3) into
 ``build/fmus3/`` (the folder beside ``--out`` with a "3" appended; skipped with a message
 when pythonfmu3 is not installed), one per FMU kind of fmu_src/cores/ (CORES).  Each
@@ -44,6 +44,7 @@ HASH_FILE = "source-hash.txt"
 BUNDLED = ("plant", "controller")
 PLANT_MODEL_ID = "WmrPlant"
 REFERENCE_MODEL_ID = "ReferenceGenerator"
+MUJOCO_MODEL_ID = "MujocoPlant"
 FMI_VERSIONS = (2, 3)
 
 
@@ -123,7 +124,8 @@ def source_hash(fmi: int = 2, compiled: bool = False) -> str:
     # the shim records the building Python: another interpreter makes other FMUs
     h.update(repr(sorted(python_facts().items())).encode())
     shim = [ROOT / "fmu_src" / n for n in (SHIMS[fmi],) + HEADERS]
-    for f in source_files(fmi) + shim + [Path(__file__).resolve(), ROOT / "fmu_src" / "shim.py"]:
+    for f in source_files(fmi) + shim + [p for p, _ in _resources()] + [Path(__file__).resolve(),
+                                                                        ROOT / "fmu_src" / "shim.py"]:
         h.update(str(f.relative_to(ROOT)).encode())
         h.update(f.read_bytes())
     return h.hexdigest()[:10]
@@ -155,6 +157,20 @@ def _stage(dest: Path, pkg: str, fmi: int, compiled: bool = False) -> Path:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(_IMPORT_RE.sub(lambda m: f"{m.group(1)}{pkg}.{m.group(2)}{m.group(3)}", text))
     return root
+
+
+def _resources(name: Optional[str] = None) -> tuple:
+    """(file, name in the FMU) of the data files of one FMU kind's core (its RESOURCES: the
+    MuJoCo plant's MJCF), or of every kind."""
+    from fmu_src.cores import CORES
+    cores = [CORES[name]] if name is not None else list(CORES.values())
+    return tuple(item for c in cores for item in getattr(c, "RESOURCES", ()))
+
+
+def _add_resources(fmu: Path, files) -> None:
+    with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as z:
+        for f, arcname in files:
+            z.write(f, arcname)
 
 
 def _add_compiled(fmu: Path, pkg: str, compiled: Path) -> None:
@@ -261,6 +277,7 @@ def build(out_dir: Optional[Path] = None, names=None, fmi: int = 2, compiled: bo
                 install_shim(built[name], name, shim, fl.platform)
             if native_dir is not None:
                 _add_compiled(built[name], pkg, native_dir)
+            _add_resources(built[name], _resources(name))
             _add_bytecode(built[name])
         for mod in [m for m in sys.modules if m == pkg or m.startswith(pkg + ".") or m.endswith(digest)]:
             del sys.modules[mod]

@@ -1,5 +1,6 @@
 """The status of an FMU instance: its phase in the FMI state machine, the calls that move
-it, its saved state (get/set FMU state), and the log through which errors reach the host.
+it, the outputs read in Initialization Mode, the model's clock, its saved state (get/set FMU
+state), and the log through which errors reach the host.
 
 No call raises into the wrapper (fmu_src/core.py's docstring says why): an error is logged
 with status error (``_error``), and the FMU's binary, the status shim (fmu_src/status_shim.c,
@@ -51,8 +52,37 @@ class Status:
             self._error(f"enterInitializationMode called in {_PHASE_NAMES[self._phase]}")
             return
         self._phase = INITIALIZATION
+        self._init_outputs()
+
+    # --- outputs in Initialization Mode ---------------------------------------------
+    # FMI 2.0 section 4.2.4 and FMI 3.0 section 4.2.2: an output listed as an initial unknown
+    # can be read in Initialization Mode, and holds what the parameters, the start time and
+    # the inputs set so far give.  So a read there builds the model first (once per change),
+    # as exitInitializationMode will, and reads its outputs at the start time: the plant's
+    # from its initial state (the measured ones through the sensor model), the generator's
+    # the reference at the start time, a controller's what it holds before its first step.
+    # The getter is swapped for the mode, so the running path has no test of it.
+    def _init_outputs(self) -> None:
+        self._init_stale = True
+        self._get_reals = self._get_reals_in_init     # an instance attribute: Initialization Mode only
+
+    def _running_outputs(self) -> None:
+        self.__dict__.pop("_get_reals", None)
+
+    def _get_reals_in_init(self, vrs):
+        if self._init_stale and any(vr in self._out_index for vr in vrs):
+            try:
+                msg = self._make_model()
+            except Exception as exc:  # noqa: BLE001
+                msg = f"the model cannot be built: {exc!r}"
+            if msg:
+                self._error(f"get{self.REAL_TYPE} of outputs in initialization mode: {msg}")
+            else:
+                self._init_stale = False
+        return type(self)._get_reals(self, vrs)
 
     def exit_initialization_mode(self):
+        self._running_outputs()
         try:
             if self._phase != INITIALIZATION:
                 self._error(f"exitInitializationMode called in {_PHASE_NAMES[self._phase]}")
@@ -63,6 +93,7 @@ class Status:
                 self._error(msg)
                 self._phase = FAILED
                 return
+            self._start_clock()
             self._phase = RUNNING
         except Exception as exc:  # noqa: BLE001
             self._error(f"exitInitializationMode failed: {exc!r}")
@@ -86,7 +117,7 @@ class Status:
                     if not math.isfinite(v):
                         self._error(f"input {name} = {v!r} at t = {current_time!r} s is not finite")
                         return False
-            msg = self._step(current_time, step_size)
+            msg = self._step(self._clock(current_time, step_size), step_size)
             if msg:
                 self._error(f"at t = {current_time!r} s: {msg}")
                 self._phase = FAILED
@@ -98,23 +129,58 @@ class Status:
             self._phase = FAILED
             return False
 
+    # --- the model's clock ------------------------------------------------------------
+    # A host may pass the time as a running sum of its steps (ecos: 2000 steps of 1 ms sum to
+    # 1.9999999999998905 s), which drifts off t0 + k h by ~1e-12 s over 20 s; the slips and the
+    # reference, evaluated at that time, then move the run by 5e-12 m.  The model steps from
+    # the grid t0 + n h of the host's first time and step instead, once the host's time is more
+    # than _GRID_ULPS ulp off it; our masters' times (t0 + k h; a multirate unit's k a multiple
+    # of its period) are within 2 ulp of it, so they are used as they come, bit for bit.  A
+    # step of another size ends the grid: from then on the host's time, as it comes.  A time
+    # off the grid by more than rounding (_GRID_SLACK of a step: a host that moved its clock)
+    # is taken as it comes and starts a new grid there: the grid only ever removes rounding.
+    _GRID_ULPS = 8.0
+    _GRID_SLACK = 1e-6
+
+    def _start_clock(self) -> None:
+        self._grid_t0, self._grid_h, self._grid_n = 0.0, 0.0, -1     # no step yet
+
+    def _clock(self, t: float, h: float) -> float:
+        n = self._grid_n
+        if n > 0 and h == self._grid_h:
+            self._grid_n = n + 1
+            g = self._grid_t0 + n * h
+            if t == g or abs(t - g) <= self._GRID_ULPS * math.ulp(g):
+                return t
+            if abs(t - g) <= self._GRID_SLACK * h:
+                return g
+            self._grid_t0, self._grid_n = t, 1
+            return t
+        if n < 0:
+            self._grid_t0, self._grid_h, self._grid_n = t, h, 1
+        elif n > 0:
+            self._grid_n = 0                    # another step size: the host's time from now on
+        return t
+
     def terminate(self):
         if self._phase == TERMINATED:
             self._error("terminate called in terminated: ignored (FMI allows it once)")
         self._phase = TERMINATED
+        self._running_outputs()
 
     # --- FMU state: every variable plus the model's internal state ------------------
     def _get_fmu_state(self):
         try:
             return {"phase": self._phase, "t": self._t, "par": dict(self._par), "u": list(self._u),
-                    "y": list(self._y), "model": self._model_state() if self._phase == RUNNING else None}
+                    "y": list(self._y), "model": self._model_state() if self._phase == RUNNING else None,
+                    "clock": [self._grid_t0, self._grid_h, self._grid_n]}
         except Exception as exc:  # noqa: BLE001
             self._error(f"getFMUstate failed: {exc!r}")
             return {}
 
     def _set_fmu_state(self, state):
         try:
-            keys = {"phase", "t", "par", "u", "y", "model"}
+            keys = {"phase", "t", "par", "u", "y", "model", "clock"}
             if not isinstance(state, dict) or set(state) != keys:
                 self._error("setFMUstate: the state does not come from this FMU")
                 return
@@ -122,6 +188,12 @@ class Status:
             self._u = [float(v) for v in state["u"]]
             self._t = float(state["t"])
             self._phase = int(state["phase"])
+            t0, h, n = state["clock"]
+            self._grid_t0, self._grid_h, self._grid_n = float(t0), float(h), int(n)
+            if self._phase == INITIALIZATION:
+                self._init_outputs()
+            else:
+                self._running_outputs()
             if self._phase == RUNNING:
                 msg = self._make_model()
                 if msg:

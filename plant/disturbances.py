@@ -12,6 +12,15 @@ from plant.plant_params import ONSET_SMOOTH, PlantParams
 Pair = Tuple[float, float]
 Slips = Tuple[float, float, float, float, float, float]
 
+# Event times (slip onset, disturbance start) hold within EVENT_TOL s per s (docs/paper-notes.md):
+# a host clock that sums its steps (1.9999999999998905 for 2.0) switches as an exact one does.
+EVENT_TOL = 1e-9
+
+
+def event_tol(t_event: float) -> float:
+    """The tolerance (s) within which a time counts as the event time t_event (s)."""
+    return EVENT_TOL * max(1.0, abs(t_event))
+
 
 class Disturbances:
     """The constants of the disturbance (27) and the slips (28) of one parameter set, kept as
@@ -19,7 +28,8 @@ class Disturbances:
 
     __slots__ = ("dist_on", "dist_t_on", "dist_bias_R", "dist_bias_L", "dist_amp_R", "dist_amp_L",
                  "dist_freq", "slip_on", "slip_t_on", "slip_amp_R", "slip_amp_L", "slip_freq",
-                 "eta_dot_slip", "slip_smooth", "slip_ramp_time")
+                 "eta_dot_slip", "slip_smooth", "slip_ramp_time", "dist_t_switch", "slip_t_switch",
+                 "slip_t_due")
 
     def __init__(self, p: PlantParams):
         self.dist_on: bool = bool(p.dist_on)
@@ -37,10 +47,14 @@ class Disturbances:
         self.eta_dot_slip: float = p.eta_dot_slip
         self.slip_smooth: bool = p.slip_onset == ONSET_SMOOTH
         self.slip_ramp_time: float = p.slip_ramp_time
+        # on from t_on - tol; the onset impulse in the first substep ending after t_on + tol
+        self.dist_t_switch: float = p.dist_t_on - event_tol(p.dist_t_on)
+        self.slip_t_switch: float = p.slip_t_on - event_tol(p.slip_t_on)
+        self.slip_t_due: float = p.slip_t_on + event_tol(p.slip_t_on)
 
     def disturbance(self, t: float) -> Pair:
         """Input disturbance tau_d of eq (27), N.m."""
-        if not self.dist_on or t < self.dist_t_on:
+        if not self.dist_on or t < self.dist_t_switch:
             return 0.0, 0.0
         w = self.dist_freq * t
         return self.dist_bias_R + self.dist_amp_R * math.sin(w), self.dist_bias_L + self.dist_amp_L * math.cos(w)
@@ -51,7 +65,7 @@ class Disturbances:
         Returns (gamma_dot_R, gamma_dot_L, eta_dot) in m/s and
         (gamma_ddot_R, gamma_ddot_L, eta_ddot) in m/s2.
         """
-        if not self.slip_on or t < self.slip_t_on:
+        if not self.slip_on or t < self.slip_t_switch:
             return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
         w = self.slip_freq
         sw, cw = math.sin(w * t), math.cos(w * t)

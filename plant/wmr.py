@@ -8,7 +8,7 @@ Plain floats and ``math`` only: this code runs inside the plant FMU at every ste
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Tuple
 
 from plant.actuators import rk4_lag_step, saturate
 from plant.body import State, WmrModel, _body, derivatives, rk4_step
@@ -54,7 +54,7 @@ class Plant:
         self.state = (p.x0, p.y0, p.theta0, 0.0, 0.0, 0.0, 0.0)
         self.tau = (0.0, 0.0)        # applied torques (N.m): held input, or the lag states
         # the onset impulse (notes item 7) is applied once, when a substep first reaches slip_t_on
-        self.impulse_done = not (p.slip_on and p.slip_onset == ONSET_IMPULSE) or t0 > p.slip_t_on
+        self.impulse_done = not (p.slip_on and p.slip_onset == ONSET_IMPULSE) or t0 > self.model.slip_t_due
         truth = self._truth()
         self.sensors.reset(truth)
         self.t_sample = t0
@@ -88,7 +88,7 @@ class Plant:
         s = self.state
         for i in range(n):
             ti = t + i * dt
-            if not self.impulse_done and ti + dt > p.slip_t_on:
+            if not self.impulse_done and ti + dt > self.model.slip_t_due:
                 self.state = s
                 self._apply_impulse()
                 s = self.state
@@ -124,7 +124,7 @@ class Plant:
             s = s + self.tau
         for i in range(n):
             ti = t + i * dt
-            if not self.impulse_done and ti + dt > p.slip_t_on:
+            if not self.impulse_done and ti + dt > self.model.slip_t_due:
                 self.state = _body(s)
                 self._apply_impulse()
                 s = self.state + s[7:]
@@ -136,13 +136,7 @@ class Plant:
         self.t = t + h
         self.tau = (s[7], s[8]) if lag else (tau_R, tau_L)
         truth = self._truth()
-        meas: Sequence[float]
-        if p.sensor_period <= 0.0 or self.t - self.t_sample >= p.sensor_period * (1.0 - 1e-9):
-            meas = self.sensors.measure(truth, self.t - self.t_sample)[:N_MEASURED]
-            self.t_sample = self.t
-        else:
-            meas = self.y[:N_MEASURED]   # the sensors hold their last sample
-        self.y = tuple(meas) + truth[N_MEASURED:]
+        self.y, self.t_sample = self.sensors.sample(truth, self.t, self.t_sample, self.y)
 
     def _truth(self) -> Tuple[float, ...]:
         """True values at the current time, in OUTPUT_NAMES order.

@@ -8,6 +8,7 @@ every module of fmu_src/cores/ into every FMU.
 from __future__ import annotations
 
 from fmu_src.cores.controller import controller_cores
+from fmu_src.cores.mujoco import MujocoPlantCore
 from fmu_src.cores.plant import WmrPlantCore
 from fmu_src.cores.reference import ReferenceGeneratorCore
 
@@ -15,4 +16,5 @@ CORES = {
     "WmrPlant": WmrPlantCore,
     **controller_cores(),               # one per entry of controller/registry.py
     "ReferenceGenerator": ReferenceGeneratorCore,
+    "MujocoPlant": MujocoPlantCore,     # plant/mujoco, docs/mujoco.md
 }
