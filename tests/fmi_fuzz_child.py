@@ -170,8 +170,12 @@ def _vr_list(host: Host, rng: random.Random, pool, allow_unknown=True):
     out = []
     for _ in range(n):
         r = rng.random()
-        if allow_unknown and r < 0.15:
-            out.append(rng.choice(host.unknown + host.ints + host.reals))   # unknown or of another type
+        # unknown ones drawn on their own: drawn with the known, they grew rarer with every
+        # variable an FMU gained (the ASMC's traction parameters left a job without one)
+        if allow_unknown and r < 0.075:
+            out.append(rng.choice(host.unknown))
+        elif allow_unknown and r < 0.15:
+            out.append(rng.choice(host.ints + host.reals))   # of another type, or known
         else:
             out.append(rng.choice(pool))
     return out
