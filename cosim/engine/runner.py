@@ -97,11 +97,11 @@ def design_constants(controller: str, ctrl_params: Dict) -> Dict[str, float]:
     return {k: float(getattr(p, k)) for k in DESIGN_CONSTANTS if hasattr(p, k)}
 
 
-def idle_signals(names, plant_params: Dict) -> Tuple[str, ...]:
+def idle_signals(names, plant_params: Dict, plant_model: str = "wmr") -> Tuple[str, ...]:
     """Outputs that hold no information in this run: the tyre outputs of WmrPlant without
     tyres (0 throughout). Recordings and kept arrays leave them out, so a rolling run shows
-    no empty tyre plots."""
-    if int(plant_params.get("tyre_model", 0)) == 0:
+    no empty tyre plots. The MuJoCo plant's tyres always carry them."""
+    if plant_model == "wmr" and int(plant_params.get("tyre_model", 0)) == 0:
         return tuple(n for n in TYRE_OUTPUT_NAMES if n in names)
     return ()
 
@@ -191,7 +191,7 @@ def run_one(scenario: Scenario, controller: str, *, step: float, stop_time: floa
                 masters[key] = master
             master.initialize()
         names = [s.split(".", 1)[1] for s in master.signal_names]
-        idle = idle_signals(names, plant_params)
+        idle = idle_signals(names, plant_params, scenario.plant_model)
         wanted = [n for n in names if n not in idle] if keep_arrays else metric_signals(names, trajectory, ref_path)
         idx = {n: names.index(n) for n in wanted}
         if out_dir is not None:

@@ -31,20 +31,25 @@ TARGETS = {
 STEP = 1e-3
 
 
-def job(name: str, label: str, controller: str, fmu_dir: Path, gains: Optional[Dict] = None) -> Dict:
-    """One run's row: the run's metrics and the grip figures; ``gains`` over the controller's table."""
+def job(name: str, label: str, controller: str, fmu_dir: Path, gains: Optional[Dict] = None,
+        plant: str = "wmr") -> Dict:
+    """One run's row: the run's metrics and the grip figures; ``gains`` over the controller's table;
+    ``plant`` "wmr" (the tyre plant) or "mujoco" (as ``--plant mujoco``: its contacts replace the tyre law)."""
     import numpy as np
     from cosim.engine.metrics import true_error
     from cosim.engine.reference import sampler
     from cosim.engine.runner import run_one
     from controller.common import ControllerParams
+    from cosim.engine.plants import apply_plant
     sc = scn.load(name)
+    if plant != sc.plant_model:
+        apply_plant([sc], plant)
     if gains:
         sc.per_controller[controller] = {**sc.per_controller.get(controller, {}), **gains}
     res = run_one(sc, controller, step=STEP, stop_time=sc.stop_time, fmu_dir=Path(fmu_dir), out_dir=None,
                   keep_arrays=True)
     row = res.as_json()
-    row.update(curve=name, condition="on tyres", variant=label, controller_period_s=sc.controller_period or STEP,
+    row.update(curve=name, condition="on tyres", plant=plant, variant=label, controller_period_s=sc.controller_period or STEP,
                kind="grip")
     arrays = getattr(res, "arrays", None)
     if res.status == "ok" and arrays is not None:
