@@ -137,6 +137,15 @@ def run_all(fmu_dir: Path, jobs: int, grip: bool = True) -> List[Dict]:
     return [_job(w) for w in work] + (lab_grip.run_rows(fmu_dir) if grip else [])
 
 
+def grip_rows(fmu_dir: Path, jobs: int) -> List[Dict]:
+    """The tyre scenarios' rows alone (cosim/report/lab_grip.py), in ``jobs`` processes."""
+    if jobs > 1:
+        import multiprocessing
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork")) as pool:
+            return lab_grip.run_rows(fmu_dir, pool)
+    return lab_grip.run_rows(fmu_dir)
+
+
 def _fmt(row: Dict, key: str, fmt: str) -> str:
     if row["status"] != "ok":
         return row["status"]
@@ -255,7 +264,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--from-runs", type=Path, metavar="METRICS_JSON",
                     help="render from a metrics.json this command wrote with --out, without running")
     ap.add_argument("--grip-only", action="store_true",
-                    help="with --from-runs: run the tyre scenarios again and keep the other rows")
+                    help="with --from-runs: run the tyre scenarios (both plants) again and keep the other rows")
     args = ap.parse_args(argv)
     if args.from_runs is not None:
         rows = json.loads(args.from_runs.read_text())
@@ -265,7 +274,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 from fmu_src.build import DEFAULT_OUT, ensure_fmus
                 ensure_fmus(DEFAULT_OUT)
                 fmu_dir = DEFAULT_OUT
-            rows = [r for r in rows if r.get("kind") != "grip"] + lab_grip.run_rows(fmu_dir)
+            rows = [r for r in rows if r.get("kind") != "grip"] + grip_rows(fmu_dir, max(1, args.jobs))
     else:
         fmu_dir = args.fmu_dir
         if fmu_dir is None:

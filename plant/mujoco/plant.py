@@ -253,6 +253,16 @@ class MujocoPlant:
         mu = self._mu
         return tuple(ft[k] / (mu[k] * fn[k]) if fn[k] > 0.0 and mu[k] > 0.0 else 0.0 for k in (0, 1))
 
+    def normal_forces(self) -> Tuple[float, float, float]:
+        """Normal force (N) now on the right tyre, the left tyre and all other contacts (the
+        casters): what a scale under each would read, times g (not called per step)."""
+        mj, m, d = self.mj, self.model, self.data
+        fn = [0.0, 0.0, 0.0]
+        for i, (g1, g2) in enumerate(d.contact.geom.tolist()[:d.ncon]):
+            mj.mj_contactForce(m, d, i, self._f6)
+            fn[self._tyre.get(g1, self._tyre.get(g2, 2))] += self._f6.tolist()[0]
+        return fn[0], fn[1], fn[2]
+
     def outputs(self) -> Tuple[float, ...]:
         """Output values now, in MUJOCO_OUTPUT_NAMES order: the first N_MEASURED as the sensors
         report them, then the truth."""
