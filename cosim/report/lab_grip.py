@@ -37,6 +37,8 @@ PLANTS = (("tyre plant", "wmr"), ("MuJoCo", "mujoco"))
 # the lab scenarios as they are (all lab conditions), on the MuJoCo plant
 LAB_ON_MUJOCO = ("lab-circle", "lab-trifolium", "lab-figure-eight")
 MUJOCO_LAB = "all lab conditions, on MuJoCo"
+# where the grip section begins in the document (lab_report --grip-only keeps the text before it)
+SECTION_START = "\n\n## On tyres (issue 32)"
 
 
 def job(name: str, label: str, controller: str, fmu_dir: Path, gains: Optional[Dict] = None,
@@ -123,7 +125,7 @@ def section(rows: List[Dict]) -> List[str]:
     by = {(r["curve"], r["variant"], r.get("plant", "wmr")): r for r in grip}
     labels = [v for v, _ in VARIANTS]
     plants = [(t, m) for t, m in PLANTS if any(r.get("plant", "wmr") == m for r in grip)]
-    lines = ["", "## On tyres (issue 32), on both plants (issue 34)", "",
+    lines = ["", SECTION_START.strip() + ", on both plants (issue 34)", "",
              "The tyre plant (`tyre_model = 1`: body velocities and wheel speeds as states, a "
              "friction-limited tyre law, mu 0.9) under all lab conditions, 200 Hz, 40 s, each scenario "
              "from its own start (`cosim/scenarios/lab-grip.toml`, `lab-ice`, `lab-slope`, "

@@ -264,8 +264,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--from-runs", type=Path, metavar="METRICS_JSON",
                     help="render from a metrics.json this command wrote with --out, without running")
     ap.add_argument("--grip-only", action="store_true",
-                    help="with --from-runs: run the tyre scenarios (both plants) again and keep the other rows")
+                    help="run the tyre scenarios (both plants) again and keep the other rows: those of "
+                         "--from-runs, else the document's own text before its grip section")
     args = ap.parse_args(argv)
+    if args.grip_only and args.from_runs is None:
+        return _grip_section_only(args)
     if args.from_runs is not None:
         rows = json.loads(args.from_runs.read_text())
         if args.grip_only:
@@ -287,6 +290,26 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         (args.out / "metrics.json").write_text(json.dumps(rows, indent=2) + "\n")
     args.doc.write_text(render(rows, args.study))
     print(f"wrote {args.doc} ({len(rows)} runs)")
+    return 0
+
+
+def _grip_section_only(args) -> int:
+    """--grip-only without --from-runs: the document as it is, its grip section from new runs."""
+    text = args.doc.read_text()
+    cut = text.find(lab_grip.SECTION_START)
+    if cut < 0:
+        raise SystemExit(f"error: {args.doc} has no grip section ({lab_grip.SECTION_START.strip()!r})")
+    fmu_dir = args.fmu_dir
+    if fmu_dir is None:
+        from fmu_src.build import DEFAULT_OUT, ensure_fmus
+        ensure_fmus(DEFAULT_OUT)
+        fmu_dir = DEFAULT_OUT
+    rows = grip_rows(fmu_dir, max(1, args.jobs))
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "metrics.json").write_text(json.dumps(rows, indent=2) + "\n")
+    args.doc.write_text(text[:cut] + "\n" + "\n".join(lab_grip.section(rows) + [""]))
+    print(f"wrote the grip section of {args.doc} ({len(rows)} runs)")
     return 0
 
 
