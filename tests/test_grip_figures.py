@@ -31,3 +31,22 @@ def test_figures_of_a_straight_run_across_a_patch():
     assert f["recovery_s"] == pytest.approx(2.2, abs=2e-3)
     assert f["err10_outside_m"] == pytest.approx(0.04)
     assert f["slip_share_after_4s"] == pytest.approx(4.0 / 16.0, abs=1e-3)
+
+
+def test_the_grip_section_shows_every_controller_on_both_plants_and_judges_the_asmc():
+    from cosim.report import lab_grip
+    rows = []
+    for name, label, ctrl, plant in lab_grip.jobs():
+        # the ASMC misses lab-grip's err10 on MuJoCo only; the others' figures are not judged
+        err = 0.02 if (name, ctrl, plant) == ("lab-grip", "asmc", "mujoco") else 0.01
+        rows.append(dict(kind="grip", curve=name, variant=label, plant=plant, status="ok",
+                         max_error_after_10s_m=err, torque_ripple_rms_after_4s_Nm=0.4, slip_share_after_4s=0.0,
+                         rest_load_kg=[4.75, 4.75, 4.5] if plant == "mujoco" else None))
+    assert {(r["plant"], r["variant"]) for r in rows} == {(p, v) for _, p in lab_grip.PLANTS for v, _ in lab_grip.VARIANTS}
+    text = "\n".join(lab_grip.section(rows))
+    assert ("text before\n" + text).startswith("text before" + lab_grip.SECTION_START)  # as the document joins it
+    assert "| lab-grip | err10 <= 0.015 m | tyre plant | 0.01 met | 0.01 | 0.01 | 0.01 |" in text
+    assert "| lab-grip | err10 <= 0.015 m | MuJoCo | 0.02 **missed** | 0.01 | 0.01 | 0.01 |" in text
+    assert "rests 4.750 kg on each tyre" in text and "overrate the grip by 5.3 %" in text
+    for name in lab_grip.LAB_ON_MUJOCO:
+        assert f"| {name} | Kanayama-PI | 0.01 |" in text
