@@ -29,7 +29,9 @@ MUJOCO_OUTPUT_UNITS = OUTPUT_UNITS + TYRE_OUTPUT_UNITS
 MUJOCO_OUTPUT_DOCS = OUTPUT_DOCS + _TYRE_DOCS
 SLIP_SPEED = 0.05      # m/s: the slip ratio's denominator never falls below it (at rest it reads 0)
 # m/s: a tyre whose contact slides faster than this takes its pair's solreffriction (the MJCF's
-# sliding reference), slower the pair's solref: stiff sticking, no lift-off when sliding (docs/mujoco.md)
+# sliding reference), slower the pair's solref: stiff sticking, no lift-off when sliding (docs/mujoco.md);
+# at least mu g tau / 2 (tau the sliding reference's time constant), where that reference's friction,
+# which grows with the slip speed as 2 v / tau, reaches mu N also in the direction no motor drives
 SLIDE_SPEED = 0.3
 STATE_KIND = "mjSTATE_INTEGRATION"   # what get_state saves of MuJoCo: everything mj_step reads
 
@@ -75,9 +77,12 @@ class MujocoPlant:
         self._limit = tuple(min(w.limit, p.tau_limit if p.tau_limit > 0.0 else math.inf) for w in (lo.R, lo.L))
         self._dist = WmrModel(p.disturbance_params()) if p.dist_on else None
         self._patch = p.has_patch
-        # (wheel, pair, its sliding reference) of every tyre pair with its own solreffriction
-        self._slide = tuple((w, i, (float(m.pair_solreffriction[i, 0]), float(m.pair_solreffriction[i, 1])))
-                            for w in (lo.R, lo.L) for i in w.pairs if any(m.pair_solreffriction[i]))
+        # (wheel, pair, its sliding reference, the tyre's index, g tau / 2) of every tyre pair with its
+        # own solreffriction; tau its time constant (0 for a reference given as stiffness and damping)
+        g = math.sqrt(sum(float(v) * float(v) for v in m.opt.gravity))
+        self._slide = tuple((w, i, (float(m.pair_solreffriction[i, 0]), float(m.pair_solreffriction[i, 1])), k,
+                             0.5 * g * max(float(m.pair_solreffriction[i, 0]), 0.0))
+                            for k, w in enumerate((lo.R, lo.L)) for i in w.pairs if any(m.pair_solreffriction[i]))
         self._sliding = [True] * len(self._slide)     # as the MJCF has them; the first step sets them
         self._tyre = {g: k for k, w in enumerate((lo.R, lo.L)) for g in w.geoms}
         self._n: dict = {}
@@ -145,10 +150,11 @@ class MujocoPlant:
         vx, vy, w = qv[j], qv[j + 1], qv[j + 5]
         fwd, lat = vx * c + vy * s, -vx * s + vy * c
         r = lo.radius
-        modes = self._sliding
-        for k, (wheel, i, sliding) in enumerate(self._slide):
+        modes, mu = self._sliding, self._mu
+        for k, (wheel, i, sliding, tyre, half_g_tau) in enumerate(self._slide):
             ax, ay = wheel.anchor[0], wheel.anchor[1]
-            on = math.hypot(fwd - w * ay - r * qv[wheel.dadr], lat + w * ax) > SLIDE_SPEED
+            # the slow reference's friction grows as 2 v / tau: it gives mu N only from v = mu g tau / 2
+            on = math.hypot(fwd - w * ay - r * qv[wheel.dadr], lat + w * ax) > max(SLIDE_SPEED, mu[tyre] * half_g_tau)
             if on != modes[k]:
                 m.pair_solreffriction[i] = sliding if on else (0.0, 0.0)
                 modes[k] = on
