@@ -171,6 +171,23 @@ def test_at_the_grip_limit_mujoco_accelerates_as_the_tyre_plant_with_the_axle_in
         assert accel(_plant(mu_R=0.3, mu_L=0.3), tau) < tyre
 
 
+@pytest.mark.parametrize("mu, v_lat", [(0.9, 1.0), (0.9, 2.0), (0.15, 0.4)])
+def test_a_robot_sliding_sideways_gets_the_coulomb_friction_of_its_wheels(mu, v_lat):
+    """Across the tyre no motor drives the contact: the sliding friction reference (1 s) alone gave
+    a nearly viscous force there (1.7 m/s2 from 1 m/s on mu 0.9, 29 % of Coulomb), so the switch to
+    it waits until mu g tau / 2. Coulomb: mu g N_w / (m g), the wheels' share of the weight (measured
+    6.5, 6.4, 1.05 m/s2 over the first 0.1 s)."""
+    pl = _plant(mu_R=mu, mu_L=mu)
+    _run(pl, 0.2, 0.0, 0.0)
+    n_R, n_L, _ = pl.normal_forces()                      # at rest: the wheels' share of the weight
+    pl.data.qvel[pl.lo.dadr + 1] = v_lat                 # the base's world y: across the heading
+    _run(pl, 0.1, 0.0, 0.0)
+    m = PAPER.m_G + 2 * PAPER.m_w
+    coulomb = mu * (n_R + n_L) / m
+    y = dict(zip(MUJOCO_OUTPUT_NAMES, pl.outputs()))
+    assert (v_lat - y["y_dot"]) / 0.1 > 0.95 * coulomb
+
+
 def test_a_tyre_sliding_at_tens_of_metres_per_second_stays_on_the_floor():
     pl = _plant(mu_R=0.3, mu_L=0.3)
     lo, rise = pl.lo, 0.0
