@@ -36,6 +36,7 @@ def test_lab_defaults_are_lab_route_asmc_table():
 
 LAB_SCENARIOS = tuple(n for n in scn.available() if n.startswith("lab-"))
 GRIP_FIELDS = ("grip_mu", "wheel_load", "catch_up_speed")
+SPIN_FIELDS = ("spin_time", "spin_speed")
 
 
 @pytest.mark.parametrize("name", LAB_SCENARIOS)
@@ -50,6 +51,9 @@ def test_each_lab_scenarios_asmc_table_is_derived_from_the_one_source(name):
         # the plant has it outside any patch, and the catch-up limit of its sliding surface
         grip = {k: table.pop(k) for k in GRIP_FIELDS}
         assert grip["grip_mu"] == sc.plant["mu_R"] == sc.plant["mu_L"] and grip["catch_up_speed"] > 0.0
+        # and, where the floor has ice, how fast a spinning wheel is brought back (lab-ice.toml)
+        spin = {k: table.pop(k) for k in SPIN_FIELDS if k in table}
+        assert not spin or (sc.plant["patch_mu"] < sc.plant["mu_R"] and spin["spin_time"] >= sc.controller_period)
     names = tuple(table)
     assert names in (LAB_FIELDS, ESTIMATOR_FIELDS), names
     want = lab_set(names)
