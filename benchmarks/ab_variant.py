@@ -4,7 +4,7 @@
 
 Works with this tree's layout (cosim.engine) and the older flat one (cosim.runner,
 cosim.inprocess), so that benchmarks/bench_ab.py can run it with another checkout's
-Python.  The time is the run alone, after the imports and the FMU build check.
+Python.  The time is the run alone, after the imports and (b, c) the FMU build check.
 """
 from __future__ import annotations
 
@@ -26,7 +26,8 @@ def main(argv=None) -> int:
     except ImportError:      # the layout before cosim/engine/
         from cosim.inprocess import run_closed_loop
         from cosim.runner import run_one
-    ensure_fmus(DEFAULT_OUT, quiet=True)
+    if variant != "a":       # (a) is the in-process loop: no FMU to build
+        ensure_fmus(DEFAULT_OUT, quiet=True)
     with tempfile.TemporaryDirectory() as tmp:
         c0, t0 = time.process_time(), time.perf_counter()
         if variant == "a":

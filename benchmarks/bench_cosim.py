@@ -1,10 +1,11 @@
 """Wall time of the paper's case 1: in-process loop, master over the FMUs, with recording.
 
-  python benchmarks/bench_cosim.py [--stop-time 40] [--steps 1e-3 1e-4] [--repeats 3]
+  python benchmarks/bench_cosim.py [--stop-time 40] [--steps 1e-3 1e-4] [--repeats 3] [--fmu-dir DIR]
 
 Variants: (a) the closed loop in-process, (b) our master over the FMUs (Gauss-Seidel), (b')
 the same in Jacobi order, (c) (b) with Rerun recording, (d) libcosim (libcosimpy, Jacobi)
-running build/WmrClosedLoop.ssp: the same FMUs, connections and parameters.  Repeats are
+running an SSP of the same FMUs, connections and parameters (written into a temporary folder).
+The FMUs are build/fmus/, built when missing or stale, or those of ``--fmu-dir``.  Repeats are
 interleaved (a, b, c, d, a, b, ...) so that the machine's noise hits all variants alike;
 medians and ratios come from one run.  ``--long S`` also prints the peak resident memory
 of an S-second run with recording, in a fresh process.
@@ -12,6 +13,7 @@ of an S-second run with recording, in a fresh process.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import statistics
 import sys
@@ -34,35 +36,35 @@ def variant_a(stop, step, _):
     return time.perf_counter() - t
 
 
-def variant_b(stop, step, _):
+def variant_b(stop, step, _, fmu_dir=DEFAULT_OUT):
     t = time.perf_counter()
-    r = run_one(load("paper-circle"), "asmc", step=step, stop_time=stop, fmu_dir=DEFAULT_OUT, out_dir=None)
+    r = run_one(load("paper-circle"), "asmc", step=step, stop_time=stop, fmu_dir=fmu_dir, out_dir=None)
     assert r.status == "ok", r.error
     return time.perf_counter() - t
 
 
-def variant_c(stop, step, tmp):
+def variant_c(stop, step, tmp, fmu_dir=DEFAULT_OUT):
     t = time.perf_counter()
-    r = run_one(load("paper-circle"), "asmc", step=step, stop_time=stop, fmu_dir=DEFAULT_OUT, out_dir=tmp)
+    r = run_one(load("paper-circle"), "asmc", step=step, stop_time=stop, fmu_dir=fmu_dir, out_dir=tmp)
     assert r.status == "ok", r.error
     return time.perf_counter() - t
 
 
-def variant_bj(stop, step, _):
+def variant_bj(stop, step, _, fmu_dir=DEFAULT_OUT):
     t = time.perf_counter()
-    r = run_one(load("paper-circle"), "asmc", step=step, stop_time=stop, fmu_dir=DEFAULT_OUT, out_dir=None,
+    r = run_one(load("paper-circle"), "asmc", step=step, stop_time=stop, fmu_dir=fmu_dir, out_dir=None,
                 order="jacobi")
     assert r.status == "ok", r.error
     return time.perf_counter() - t
 
 
-def variant_d(stop, step, _):
+def variant_d(stop, step, _, ssp):
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     log_output_level(CosimLogLevel.ERROR)
     step_ns = int(round(step * 1e9))
     t = time.perf_counter()
-    ex = CosimExecution.from_ssp_file(str(DEFAULT_OUT.parent / "WmrClosedLoop.ssp"), step_size=step_ns)
+    ex = CosimExecution.from_ssp_file(str(ssp), step_size=step_ns)
     try:
         assert ex.simulate_until(int(round(stop * 1e9))), ex.status()
     finally:
@@ -83,9 +85,9 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 """
 
 
-def peak_memory_mb(stop: float, step: float) -> float:
+def peak_memory_mb(stop: float, step: float, fmu_dir: Path = DEFAULT_OUT) -> float:
     import subprocess
-    code = _PEAK.format(step=step, stop=stop, fmus=str(DEFAULT_OUT))
+    code = _PEAK.format(step=step, stop=stop, fmus=str(fmu_dir))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return float(out.stdout.split()[-1])
 
@@ -97,19 +99,24 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--long", type=float, default=0.0, help="also measure peak memory of a run this long (s)")
     ap.add_argument("--no-libcosim", action="store_true")
+    ap.add_argument("--fmu-dir", type=Path, default=DEFAULT_OUT,
+                    help="the FMI 2.0 FMUs to run (default build/fmus, built when missing or stale)")
     args = ap.parse_args(argv)
-    ensure_fmus(DEFAULT_OUT, quiet=True)
-    variants = {"a in-process": variant_a, "b master": variant_b, "b' jacobi": variant_bj,
-                "c master+rrd": variant_c}
-    if not args.no_libcosim:
-        try:
-            import libcosimpy  # noqa: F401
-            variants["d libcosim"] = variant_d
-            # (d)'s system from the FMUs just checked: fmu_src.build writes no SSP (cosim/build.py does)
-            write_ssp(DEFAULT_OUT)
-        except ImportError:
-            print("libcosimpy is not installed (pip install -e '.[test]'): skipping (d)")
+    fmus = args.fmu_dir
+    ensure_fmus(fmus, quiet=True)
+    variants = {"a in-process": variant_a}
+    for name, f in (("b master", variant_b), ("b' jacobi", variant_bj), ("c master+rrd", variant_c)):
+        variants[name] = functools.partial(f, fmu_dir=fmus)
     with tempfile.TemporaryDirectory() as tmp:
+        if not args.no_libcosim:
+            try:
+                import libcosimpy  # noqa: F401
+                # (d)'s system from the FMUs just checked: fmu_src.build writes no SSP (cosim/build.py
+                # does), and the FMU folder may be another process's (the test suite's)
+                variants["d libcosim"] = functools.partial(
+                    variant_d, ssp=write_ssp(fmus, Path(tmp) / "WmrClosedLoop.ssp"))
+            except ImportError:
+                print("libcosimpy is not installed (pip install -e '.[test]'): skipping (d)")
         for step in args.steps:
             n = round(args.stop_time / step)
             times = {k: [] for k in variants}
@@ -137,7 +144,7 @@ def main(argv=None) -> int:
         if args.long:
             for stop in (args.long / 10, args.long):
                 print(f"peak resident memory, {stop:g} s at {args.steps[0]:g} s with recording: "
-                      f"{peak_memory_mb(stop, args.steps[0]):.0f} MB")
+                      f"{peak_memory_mb(stop, args.steps[0], fmus):.0f} MB")
     return 0
 
 

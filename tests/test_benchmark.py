@@ -9,16 +9,19 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.mark.slow
-def test_benchmark_runs_on_a_tiny_case():
+def test_benchmark_runs_on_a_tiny_case(fmu_dir):
+    """On the session's FMUs: without --fmu-dir it would build its own into the checkout's build/."""
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_cosim.py"), "--stop-time", "0.05",
-                           "--steps", "1e-3", "--repeats", "1"], capture_output=True, text=True, timeout=300)
+                           "--steps", "1e-3", "--repeats", "1", "--fmu-dir", str(fmu_dir)],
+                          capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert "b/a =" in proc.stdout and "steps/s" in proc.stdout
+    assert "b/a =" in proc.stdout and "steps/s" in proc.stdout and "d/b =" in proc.stdout   # libcosim ran too
 
 
 @pytest.mark.slow
 def test_ab_benchmark_prints_paired_ratios_on_a_tiny_case():
-    """bench_ab.py against this same checkout: the table and the paired ratio line."""
+    """bench_ab.py against this same checkout: the table and the paired ratio line (variant a,
+    in-process: no FMU is built)."""
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_ab.py"), "--old", str(ROOT),
                            "--new", str(ROOT), "--variant", "a", "--stop-time", "0.05", "--repeats", "1",
                            "--warmup", "0"], capture_output=True, text=True, timeout=300)
