@@ -101,6 +101,13 @@ def reference(kind: str, stop: float = 5.0):
     return run_closed_loop(kind, CIRCLE, stop, H, plant=dict(CASE1))
 
 
+@functools.lru_cache(maxsize=None)
+def validated(path: str) -> tuple:
+    """fmpy's validate_fmu of one FMU file, once per process: the case-1 tests of every
+    controller check the same WmrPlant.fmu (about 0.2 s a validation)."""
+    return tuple(validate_fmu(path))
+
+
 def param_meta(fmu_name: str):
     return {name: (default, meta) for name, default, meta in PARAMS[fmu_name].describe()}
 
@@ -778,7 +785,7 @@ def _xy_error(x, y, ref):
 @pytest.mark.parametrize("kind", sorted(CONTROLLERS))
 def test_case1_over_plain_fmpy_matches_the_inprocess_loop(fmu_files, loops, kind):
     for name in ("WmrPlant", CONTROLLERS[kind]):
-        assert validate_fmu(str(fmu_files[name])) == []
+        assert validated(str(fmu_files[name])) == ()
     loop = loops(kind, "_case1")
     plant_rows, ctrl_rows = loop.run(3000)            # a second past the slip onset at 2 s
     ref = reference(kind, 3.0)
