@@ -177,6 +177,7 @@ SHARED_FIXTURES = {
     "short_run": "test_run_cli's 2 s run of python cosim/run.py",
     "inproc": "test_sweep's 6-case study with --workers 1",
     "runs": "test_orderings' Gauss-Seidel and Jacobi masters of every controller",
+    "ours_20s": "test_strict_master's 20 s of case 1 through our Jacobi master (about 3 s of CPU)",
 }
 
 
