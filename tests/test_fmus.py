@@ -441,6 +441,7 @@ LAB = {"sigma_pose": 0.002, "sigma_theta": 0.002, "sigma_vel": 0.02, "sigma_omeg
        "sensor_period": 0.002, "noise_seed": 4}
 
 
+@pytest.mark.slow   # 9000 FMU steps each: past the fast tier's "a few hundred steps" (docs/testing.md)
 @pytest.mark.parametrize("lab", [False, True], ids=["ideal", "lab"])
 @pytest.mark.parametrize("kind", sorted(CONTROLLERS))
 def test_fmu_state_replay_is_bit_identical(fmus, loops, kind, lab):
