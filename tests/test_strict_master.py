@@ -27,7 +27,7 @@ from plant.wmr import ONSET_DROP, ONSET_IMPULSE, ONSET_SMOOTH, Plant, PlantParam
 OK, ERROR = 0, 3
 H = system.STEP
 POSE = ("x", "y", "theta")
-MODELS = ("WmrPlant", "AsmcController", "DosmController", "ReferenceGenerator")
+MODELS = ("WmrPlant", "MujocoPlant", "AsmcController", "DosmController", "ReferenceGenerator")
 
 
 class Unit:
@@ -222,7 +222,8 @@ GENERATOR = dict(curve=1, x_c=0.5, y_c=-1.0, radius=2.0, circle_period=12.0)
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
-@pytest.mark.parametrize("model, params", [("WmrPlant", PLANT), ("ReferenceGenerator", GENERATOR),
+@pytest.mark.parametrize("model, params", [("WmrPlant", PLANT), ("MujocoPlant", PLANT),
+                                           ("ReferenceGenerator", GENERATOR),
                                            ("AsmcController", {"trajectory": 0})])
 def test_outputs_in_initialization_mode_are_those_after_it(built, tmp_path, fmi, model, params):
     """Read in Initialization Mode (parameters set, start time 1.25 s), the outputs equal those
@@ -244,6 +245,10 @@ def test_outputs_in_initialization_mode_are_those_after_it(built, tmp_path, fmi,
     y = dict(zip(outs, init))
     if model == "WmrPlant":
         assert (y["x_true"], y["y_true"], y["theta_true"]) == (1.5, -0.7, 0.3)
+        assert 0.0 < abs(y["x"] - 1.5) < 0.05 and y["x"] != y["x_true"]      # measured: noisy
+    elif model == "MujocoPlant":
+        # the pose of M on contact physics: the tyres settle into the floor by a contact's depth
+        assert (y["x_true"], y["y_true"], y["theta_true"]) == pytest.approx((1.5, -0.7, 0.3), abs=1e-6)
         assert 0.0 < abs(y["x"] - 1.5) < 0.05 and y["x"] != y["x_true"]      # measured: noisy
     elif model == "ReferenceGenerator":
         path = cpaths.make_path(cpaths.ReferenceParams(**GENERATOR))
@@ -276,11 +281,12 @@ def test_every_get_and_set_of_no_value_reference_is_ok(built, tmp_path, fmi, mod
 
 @pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("logging", ["off", "on", "one-category"])
-def test_an_error_is_an_error_whatever_the_logging(built, tmp_path, fmi, logging):
+@pytest.mark.parametrize("model", ["WmrPlant", "MujocoPlant"])
+def test_an_error_is_an_error_whatever_the_logging(built, tmp_path, fmi, logging, model):
     """A set of a value reference no variable has: Error with loggingOn false, true, or with
     only logStatusWarning asked for; the message reaches the logger each time.  Before the fix
     FMI 2.0 returned OK with logging off, and both versions with a category filter."""
-    u = Unit(_fmu_dir(built, fmi) / "WmrPlant.fmu", tmp_path, "u", logging_on=logging != "off")
+    u = Unit(_fmu_dir(built, fmi) / f"{model}.fmu", tmp_path, "u", logging_on=logging != "off")
     try:
         if logging == "one-category":
             cats = (ctypes.c_char_p * 1)(b"logStatusWarning")
