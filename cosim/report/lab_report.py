@@ -272,25 +272,28 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.from_runs is not None:
         rows = json.loads(args.from_runs.read_text())
         if args.grip_only:
-            fmu_dir = args.fmu_dir
-            if fmu_dir is None:
-                from fmu_src.build import DEFAULT_OUT, ensure_fmus
-                ensure_fmus(DEFAULT_OUT)
-                fmu_dir = DEFAULT_OUT
-            rows = [r for r in rows if r.get("kind") != "grip"] + grip_rows(fmu_dir, max(1, args.jobs))
+            rows = [r for r in rows if r.get("kind") != "grip"] + grip_rows(_fmu_dir(args), max(1, args.jobs))
     else:
-        fmu_dir = args.fmu_dir
-        if fmu_dir is None:
-            from fmu_src.build import DEFAULT_OUT, ensure_fmus
-            ensure_fmus(DEFAULT_OUT)
-            fmu_dir = DEFAULT_OUT
-        rows = run_all(fmu_dir, max(1, args.jobs))
-    if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "metrics.json").write_text(json.dumps(rows, indent=2) + "\n")
+        rows = run_all(_fmu_dir(args), max(1, args.jobs))
+    _save_runs(args, rows)
     args.doc.write_text(render(rows, args.study))
     print(f"wrote {args.doc} ({len(rows)} runs)")
     return 0
+
+
+def _fmu_dir(args) -> Path:
+    """--fmu-dir, else build/fmus (built when stale)."""
+    if args.fmu_dir is not None:
+        return args.fmu_dir
+    from cosim.engine.checks import default_fmu_dir
+    return default_fmu_dir()
+
+
+def _save_runs(args, rows: List[Dict]) -> None:
+    """--out: the runs' metrics.json there."""
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "metrics.json").write_text(json.dumps(rows, indent=2) + "\n")
 
 
 def _grip_section_only(args) -> int:
@@ -299,15 +302,8 @@ def _grip_section_only(args) -> int:
     cut = text.find(lab_grip.SECTION_START)
     if cut < 0:
         raise SystemExit(f"error: {args.doc} has no grip section ({lab_grip.SECTION_START.strip()!r})")
-    fmu_dir = args.fmu_dir
-    if fmu_dir is None:
-        from fmu_src.build import DEFAULT_OUT, ensure_fmus
-        ensure_fmus(DEFAULT_OUT)
-        fmu_dir = DEFAULT_OUT
-    rows = grip_rows(fmu_dir, max(1, args.jobs))
-    if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "metrics.json").write_text(json.dumps(rows, indent=2) + "\n")
+    rows = grip_rows(_fmu_dir(args), max(1, args.jobs))
+    _save_runs(args, rows)
     args.doc.write_text(text[:cut] + "\n" + "\n".join(lab_grip.section(rows) + [""]))
     print(f"wrote the grip section of {args.doc} ({len(rows)} runs)")
     return 0
