@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from fmu_src.core import AdapterCore, named
-from fmu_src.cores.plant import WmrPlantCore
+from fmu_src.cores.plant import WmrPlantCore, divergence
 from plant.mujoco import MujocoUnavailable
 from plant.mujoco import plant as mplant
 from plant.mujoco.loader import MjcfError
@@ -60,12 +60,8 @@ class MujocoPlantCore(AdapterCore):
         pl = self._plant
         pl.step(t, h, self._u[0], self._u[1])
         y = pl.outputs()
-        if not math.isfinite(sum(y)):
-            for name, v in zip(mplant.MUJOCO_OUTPUT_NAMES, y):
-                if not math.isfinite(v):
-                    return f"the MuJoCo state diverged: output {name} = {v!r}"
-        if abs(y[0]) > 1e6 or abs(y[1]) > 1e6:
-            return f"the MuJoCo state diverged: pose ({y[0]!r}, {y[1]!r}) m is beyond 1e6 m"
+        if not math.isfinite(sum(y)) or abs(y[0]) > 1e6 or abs(y[1]) > 1e6:
+            return divergence("the MuJoCo state", mplant.MUJOCO_OUTPUT_NAMES, y)
         self._y = list(y)
         return ""
 

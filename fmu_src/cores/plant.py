@@ -11,6 +11,17 @@ from fmu_src.core import AdapterCore, named
 from plant import wmr as pwmr
 
 
+def divergence(what: str, names, y) -> str:
+    """Why outputs ``y`` (named ``names``, the pose x, y first) end a plant's run: the first
+    non-finite output, else the pose beyond 1e6 m; "" when neither."""
+    for name, v in zip(names, y):
+        if not math.isfinite(v):
+            return f"{what} diverged: output {name} = {v!r}"
+    if abs(y[0]) > 1e6 or abs(y[1]) > 1e6:
+        return f"{what} diverged: pose ({y[0]!r}, {y[1]!r}) m is beyond 1e6 m"
+    return ""
+
+
 class WmrPlantCore(AdapterCore):
     """The slip-disturbed WMR plant of plant/wmr.py."""
 
@@ -36,12 +47,8 @@ class WmrPlantCore(AdapterCore):
         pl = self._plant
         pl.step(t, h, self._u[0], self._u[1])
         y = pl.outputs()
-        if not math.isfinite(sum(y)):
-            for name, v in zip(pl.output_names, y):
-                if not math.isfinite(v):
-                    return f"the plant state diverged: output {name} = {v!r}"
-        if abs(y[0]) > 1e6 or abs(y[1]) > 1e6:
-            return f"the plant state diverged: pose ({y[0]!r}, {y[1]!r}) m is beyond 1e6 m"
+        if not math.isfinite(sum(y)) or abs(y[0]) > 1e6 or abs(y[1]) > 1e6:
+            return divergence("the plant state", pl.output_names, y)
         self._y[:self._n] = y
         return ""
 
