@@ -56,6 +56,12 @@ class Sensors:
         if self.cpr:
             self.counts = (math.floor(truth[PHI_R] / self.q), math.floor(truth[PHI_L] / self.q))
 
+    def start(self, truth: Tuple[float, ...]) -> Tuple[float, ...]:
+        """The outputs at the start of a run (or at a pose set without a sensor state): the
+        sensors reset there and their first sample, the truth after it."""
+        self.reset(truth)
+        return tuple(self.measure(truth, None)[:N_MEASURED]) + truth[N_MEASURED:]
+
     def sample(self, truth: Tuple[float, ...], t: float, t_sample: float,
                held: Sequence[float]) -> Tuple[Tuple[float, ...], float]:
         """The outputs at t (s) and the time of their last sample (s): the measured block

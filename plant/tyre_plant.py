@@ -15,7 +15,7 @@ import math
 from typing import Tuple
 
 from plant.actuators import saturate
-from plant.outputs import N_MEASURED, OUTPUT_NAMES, TYRE_OUTPUT_NAMES
+from plant.outputs import OUTPUT_NAMES, TYRE_OUTPUT_NAMES
 from plant.plant_params import PlantParams
 from plant.sensors import Sensors
 from plant.tyre import slip_ratio
@@ -45,9 +45,8 @@ class TyrePlant:
         self.state: BState = (p.x0, p.y0, p.theta0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self.tau: Tuple[float, float] = (0.0, 0.0)
         truth = self._truth()
-        self.sensors.reset(truth)
         self.t_sample = t0
-        self.y: Tuple[float, ...] = tuple(self.sensors.measure(truth, None)[:N_MEASURED]) + truth[N_MEASURED:]
+        self.y: Tuple[float, ...] = self.sensors.start(truth)
 
     def step(self, t: float, h: float, tau_R: float, tau_L: float) -> None:
         """Advance from t to t + h (s) with the commanded torques (N.m) held: RK4 with
@@ -111,5 +110,4 @@ class TyrePlant:
             self.y = tuple(float(q) for q in st["y"])
         else:
             truth = self._truth()
-            self.sensors.reset(truth)
-            self.y = tuple(self.sensors.measure(truth, None)[:N_MEASURED]) + truth[N_MEASURED:]
+            self.y = self.sensors.start(truth)

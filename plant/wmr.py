@@ -56,9 +56,8 @@ class Plant:
         # the onset impulse (notes item 7) is applied once, when a substep first reaches slip_t_on
         self.impulse_done = not (p.slip_on and p.slip_onset == ONSET_IMPULSE) or t0 > self.model.slip_t_due
         truth = self._truth()
-        self.sensors.reset(truth)
         self.t_sample = t0
-        self.y = tuple(self.sensors.measure(truth, None)[:N_MEASURED]) + truth[N_MEASURED:]
+        self.y = self.sensors.start(truth)
 
     def _apply_impulse(self) -> None:
         """Momentum jump M dv = -(Q d(gamma_dot) + G d(eta_dot)) of the slip step (notes item 7)."""
@@ -182,5 +181,4 @@ class Plant:
             self.y = tuple(float(v) for v in st["y"])
         else:
             truth = self._truth()
-            self.sensors.reset(truth)
-            self.y = tuple(self.sensors.measure(truth, None)[:N_MEASURED]) + truth[N_MEASURED:]
+            self.y = self.sensors.start(truth)

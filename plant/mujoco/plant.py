@@ -16,7 +16,7 @@ from plant.mujoco.loader import load
 from plant.mujoco.params import MjcfNames, MujocoParams
 from plant.sensors import Sensors
 from plant.outputs import TYRE_OUTPUT_NAMES, TYRE_OUTPUT_UNITS
-from plant.wmr import N_MEASURED, OUTPUT_DOCS, OUTPUT_NAMES, OUTPUT_UNITS, WmrModel
+from plant.wmr import OUTPUT_DOCS, OUTPUT_NAMES, OUTPUT_UNITS, WmrModel
 
 # WmrPlant's outputs, then its tyre outputs (plant/outputs.py), as MuJoCo measures them
 _TYRE_DOCS = ("longitudinal slip ratio of the right tyre, (r phi_dot_R - u_R) / max(|r phi_dot_R|, |u_R|, "
@@ -115,8 +115,7 @@ class MujocoPlant:
         mj.mj_forward(m, d)
         self.theta = p.theta0
         truth = self._truth()
-        self.sensors.reset(truth)
-        self.y = tuple(self.sensors.measure(truth, None)[:N_MEASURED]) + truth[N_MEASURED:]
+        self.y = self.sensors.start(truth)
 
     # --- one communication step -------------------------------------------------------------
     def _substeps(self, h: float) -> Tuple[int, float]:
