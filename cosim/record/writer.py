@@ -39,8 +39,8 @@ class RunRecorder:
             controller = title.rsplit(" / ", 1)[1].strip()
         self._root = root_of(prefix)
         # ``omit``: signals that are in the rows but not worth a field (idle outputs)
-        self.fields = tuple(f for f in recorded_fields(self.signal_names, tuple(self._constants))
-                            if f not in set(omit))
+        omitted = set(omit)
+        self.fields = recorded_fields([n for n in self.signal_names if n not in omitted], tuple(self._constants))
         idx = {n: i for i, n in enumerate(self.signal_names)}
         self._idx = idx
         true_pose = {"x_true", "y_true", "theta_true"} <= idx.keys()
@@ -114,11 +114,15 @@ class RunRecorder:
             if self._file is not None:
                 self._file.check()   # a write error stops the run within this block
 
-    def _column(self, v: np.ndarray, name: str) -> np.ndarray:
+    def _column(self, v: np.ndarray, name: str, made: Dict[str, np.ndarray]) -> np.ndarray:
+        """The column of signal ``name`` in rows ``v``; a derived one made once a write (``made``:
+        xi2_err_k needs D1_true_k, itself a field)."""
         if name in self._idx:
             return v[:, self._idx[name]]
-        need, consts, fn = DERIVED[name]
-        return fn(*(self._column(v, n) for n in need), **{c: self._constants[c] for c in consts})
+        if name not in made:
+            need, consts, fn = DERIVED[name]
+            made[name] = fn(*(self._column(v, n, made) for n in need), **{c: self._constants[c] for c in consts})
+        return made[name]
 
     def _write(self) -> None:
         if not self._buffered:
@@ -129,7 +133,8 @@ class RunRecorder:
         rec, w = self.rec, self._root + "/world"
         index = [rr.TimeColumn(TIMELINE, duration=ns(t))]
         if self.fields:
-            values = pa.StructArray.from_arrays([pa.array(self._column(v, n)) for n in self.fields],
+            made: Dict[str, np.ndarray] = {}
+            values = pa.StructArray.from_arrays([pa.array(self._column(v, n, made)) for n in self.fields],
                                                 names=list(self.fields))
             rec.send_columns(f"{self._root}/signals", index,
                              rr.DynamicArchetype.columns(archetype="Signals", components={"values": values}))
