@@ -15,6 +15,7 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 import os
@@ -28,6 +29,7 @@ from controller import registry
 from cosim import scenarios as scn
 from cosim.engine.checks import (UsageError, check_controller_period, check_controllers, check_fmu_dir,
                                  check_out_dir, check_step_count, interrupted_exit_code, usage_error)
+from cosim.engine.fmi import unpacked
 from cosim.engine.metrics import METRIC_ROWS
 from cosim.engine.plants import apply_plant, apply_sets, check_mujoco_plants
 from cosim.engine.runner import RunResult, install_signal_handlers, stop_signal
@@ -170,6 +172,14 @@ def _route_lines(scenarios, stop_time: Optional[float]) -> List[str]:
         lines.append(f"route of {sc.name}: {path.kind} path from {src}, smoothed and timed by the "
                      f"ReferenceGenerator FMU: {length:.1f} m in {stop:g} s{rest}")
     return lines
+
+
+def _fmu_files(fmu_dir: Path, scenarios, controllers) -> List[Path]:
+    """The FMU files the runs of scenarios x controllers open."""
+    from cosim.engine.reference import REFERENCE, needs_generator
+    from cosim.engine.system import PLANT, fmu_file
+    return [Path(fmu_dir) / fmu_file(kind, sc.plant_model) for sc in scenarios
+            for kind in (PLANT, *controllers, *([REFERENCE] if needs_generator(sc.reference) else []))]
 
 
 def _table(results: List[RunResult]) -> str:
@@ -325,9 +335,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                              out_dir=out, order=args.order, keep_arrays=compare, progress=progress,
                              connect=args.connect))
     n_workers = args.jobs or min(len(jobs), os.cpu_count() or 1)
+    if args.connect is None:
+        # every run records: rerun's import (0.4 s) is made once here, before the runs' processes
+        # fork, not once in each (rerun's fork handler makes a fork after its import safe; a
+        # viewer connection, --connect, is left to import it in its own process)
+        importlib.import_module("cosim.record.writer")
     t0 = time.perf_counter()
-    # each run in its own process, killed past --timeout (a hung FMU cannot be stopped otherwise)
-    results = run_jobs(jobs, n_workers, args.timeout, shared_stop)
+    # each run in its own process, killed past --timeout (a hung FMU cannot be stopped otherwise);
+    # the FMUs extracted once for all of them
+    with unpacked(_fmu_files(fmu_dir, scenarios, controllers)):
+        results = run_jobs(jobs, n_workers, args.timeout, shared_stop)
     total = time.perf_counter() - t0
 
     try:

@@ -101,23 +101,33 @@ class Status:
 
     def do_step(self, current_time, step_size):
         try:
-            if self._phase != RUNNING:
-                self._error(f"doStep at t = {current_time!r} s refused: the FMU is in "
-                            f"{_PHASE_NAMES[self._phase]}, not initialized and running")
-                return False
-            if not (step_size > 0.0) or not math.isfinite(step_size):
-                self._error(f"doStep at t = {current_time!r} s: step size {step_size!r} must be > 0")
-                return False
-            if not math.isfinite(current_time) or abs(current_time - self._t) > 1e-9 * max(1.0, abs(self._t)):
-                self._error(f"doStep at t = {current_time!r} s: the expected communication point "
-                            f"is {self._t!r} s")
-                return False
+            # the common case: the next point of the clock's grid, after a step on it (_clock);
+            # the three checks below hold there, and the clock gives the time as it comes
+            on_grid = current_time == self._t_next and step_size == self._grid_h and self._phase == RUNNING
+            if not on_grid:
+                if self._phase != RUNNING:
+                    self._error(f"doStep at t = {current_time!r} s refused: the FMU is in "
+                                f"{_PHASE_NAMES[self._phase]}, not initialized and running")
+                    return False
+                if not (step_size > 0.0) or not math.isfinite(step_size):
+                    self._error(f"doStep at t = {current_time!r} s: step size {step_size!r} must be > 0")
+                    return False
+                if not math.isfinite(current_time) or abs(current_time - self._t) > 1e-9 * max(1.0, abs(self._t)):
+                    self._error(f"doStep at t = {current_time!r} s: the expected communication point "
+                                f"is {self._t!r} s")
+                    return False
             if not math.isfinite(sum(self._u)):  # one check in the common case
                 for (name, _, _), v in zip(self.INPUTS, self._u):
                     if not math.isfinite(v):
                         self._error(f"input {name} = {v!r} at t = {current_time!r} s is not finite")
                         return False
-            msg = self._step(self._clock(current_time, step_size), step_size)
+            if on_grid:
+                n = self._grid_n + 1
+                self._grid_n = n
+                self._t_next = self._grid_t0 + n * step_size
+                msg = self._step(current_time, step_size)
+            else:
+                msg = self._step(self._clock(current_time, step_size), step_size)
             if msg:
                 self._error(f"at t = {current_time!r} s: {msg}")
                 self._phase = FAILED
@@ -142,22 +152,30 @@ class Status:
     _GRID_ULPS = 8.0
     _GRID_SLACK = 1e-6
 
+    # _t_next is the host's next time for do_step's common case: the next grid point, once
+    # a step came within _GRID_ULPS of the grid (there it passes every check of do_step:
+    # the last step ended within rounding of it); NaN, which equals nothing, otherwise.
     def _start_clock(self) -> None:
         self._grid_t0, self._grid_h, self._grid_n = 0.0, 0.0, -1     # no step yet
+        self._t_next = math.nan
 
     def _clock(self, t: float, h: float) -> float:
         n = self._grid_n
+        self._t_next = math.nan
         if n > 0 and h == self._grid_h:
             self._grid_n = n + 1
             g = self._grid_t0 + n * h
             if t == g or abs(t - g) <= self._GRID_ULPS * math.ulp(g):
+                self._t_next = self._grid_t0 + (n + 1) * h
                 return t
             if abs(t - g) <= self._GRID_SLACK * h:
                 return g
             self._grid_t0, self._grid_n = t, 1
+            self._t_next = t + h
             return t
         if n < 0:
             self._grid_t0, self._grid_h, self._grid_n = t, h, 1
+            self._t_next = t + h
         elif n > 0:
             self._grid_n = 0                    # another step size: the host's time from now on
         return t
@@ -190,6 +208,7 @@ class Status:
             self._phase = int(state["phase"])
             t0, h, n = state["clock"]
             self._grid_t0, self._grid_h, self._grid_n = float(t0), float(h), int(n)
+            self._t_next = math.nan            # the next step takes the checks and the clock
             if self._phase == INITIALIZATION:
                 self._init_outputs()
             else:

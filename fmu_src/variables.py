@@ -56,7 +56,7 @@ class VariableTable:
         self._in_index: Dict[int, int] = {}
         self._out_index: Dict[int, int] = {}
         self._plans: Dict[tuple, object] = {}
-        self._last_plan = {False: (None, None), True: (None, None)}   # (vrs, plan) of the last call
+        self._last_out = self._last_in = (None, None)   # (vrs, plan) of the last call
 
     def _declare_model_variables(self) -> None:
         for name, default, meta, kind, unit, doc in param_rows(self.PARAMS):
@@ -150,10 +150,8 @@ class VariableTable:
 
         A master reads and writes the same vr lists every step; for outputs (inputs)
         only, a slice or itemgetter over the value list replaces a lambda per variable.
+        The callers first compare vrs with the last call's list (one C-level comparison).
         """
-        last = self._last_plan[inputs]
-        if vrs == last[0]:        # the same list as the last call: one C-level comparison
-            return last[1]
         key = (inputs, tuple(vrs))
         plan = self._plans.get(key)
         if plan is None and key not in self._plans:
@@ -165,12 +163,16 @@ class VariableTable:
                 else:
                     plan = idx
             self._plans[key] = plan
-        self._last_plan[inputs] = (list(vrs), plan)
+        if inputs:
+            self._last_in = (list(vrs), plan)
+        else:
+            self._last_out = (list(vrs), plan)
         return plan
 
     def _get_reals(self, vrs):
         try:
-            plan = self._plan(vrs, False)
+            last = self._last_out
+            plan = last[1] if vrs == last[0] else self._plan(vrs, False)
             if plan is not None:
                 if type(plan) is slice:
                     return self._y[plan]
@@ -186,7 +188,8 @@ class VariableTable:
             if self._phase == TERMINATED and len(vrs):
                 self._error(f"set{self.REAL_TYPE} called in terminated: ignored (value references {list(vrs)})")
                 return
-            plan = self._plan(vrs, True)
+            last = self._last_in
+            plan = last[1] if vrs == last[0] else self._plan(vrs, True)
             if plan is not None:
                 if type(plan) is slice:
                     self._u[plan] = values

@@ -365,6 +365,82 @@ def test_our_masters_times_are_within_two_ulp_of_each_units_grid():
     assert 0.0 < worst <= 2.0
 
 
+class _Clocked:
+    """A Status with a model that records the time each step gets, and the errors."""
+
+    def __new__(cls, fast: bool):
+        from fmu_src.status import RUNNING, Status
+
+        class Model(Status):
+            INPUTS = (("u", "1", "an input"),)
+            instance_name = "clocked"
+            if not fast:     # do_step's common case never taken: the checks and the clock every step
+                _t_next = property(lambda self: math.nan, lambda self, v: None)
+
+            def _step(self, t, h):
+                self.seen.append(t)
+                return ""
+
+            def _error(self, msg):
+                self.errors.append(msg)
+
+            def _clock(self, t, h):
+                self.clock_calls += 1
+                return Status._clock(self, t, h)
+
+        m = Model.__new__(Model)
+        m._phase, m._t, m._u, m.seen, m.errors, m.clock_calls = RUNNING, 0.0, [0.0], [], [], 0
+        m._start_clock()
+        return m
+
+
+def _host_calls():
+    """(time, step, input) calls of hosts: on the grid (our masters), a running sum, a clock
+    moved by 2e-10 s (within rounding of the grid for the clock, and of the last step's end
+    for the checks), a step refused for a NaN input and retried, a time off by more than the
+    tolerance, another step size."""
+    calls = [(k * H, H, 0.0) for k in range(300)]
+    t = 300 * H
+    for _ in range(300):
+        calls.append((t, H, 0.0))
+        t += H
+    t += 2e-10
+    calls += [(t + k * H, H, 0.0) for k in range(50)]
+    t += 50 * H
+    calls += [(t, H, math.nan), (t, H, 0.0), (t + H, H, 0.0), (t + 2 * H + 1e-6, H, 0.0), (t + 2 * H, H, 0.0)]
+    t += 3 * H
+    calls += [(t + k * 2 * H, 2 * H, 0.0) for k in range(20)]
+    return calls
+
+
+def test_do_step_s_common_case_gives_what_the_checks_and_clock_give():
+    """fmu_src/status.py: the step after one on the clock's grid skips the checks and the clock;
+    every host sequence gets the same times, results and errors as with them every step."""
+    # a 10 ms loop from t0 = 0.1 takes the clock once; of _host_calls, the first 300 (on the
+    # grid) take the common case, the running sum and the moved clock do not
+    # a 10 ms loop, once 5e-9 s off: beyond the checks' 1e-9 s, refused, and every later call
+    # with it (the FMU waits for the refused time)
+    loop = [(0.1 + k * 1e-2, 1e-2, 0.0) for k in range(40)]
+    off = loop[:20] + [(loop[20][0] + 5e-9, 1e-2, 0.0)] + loop[21:]
+    # (calls, most clock calls, refused calls: in _host_calls the NaN input and the time 1e-6 s off)
+    for calls, most, refused in ((loop, 1, 0), (_host_calls(), 675 - 299, 2), (off, 1, 20)):
+        got = {}
+        for fast in (True, False):
+            m = _Clocked(fast)
+            m._t = calls[0][0]
+            results = []
+            for t, h, u in calls:
+                m._u = [u]
+                results.append(m.do_step(t, h))
+            got[fast] = (results, m.seen, m.errors, m._grid_n)
+            if fast:
+                clock_calls = m.clock_calls
+        assert got[True] == got[False]
+        assert 0 < clock_calls <= most
+        results, seen, errors, _ = got[True]
+        assert results.count(False) == refused and len(errors) == refused
+
+
 def test_the_fmu_clock_removes_rounding_only():
     """The model's clock (fmu_src/status.py): a host's time within rounding of t0 + n h steps the
     grid's time; a time off by more (a host that moved its clock) is taken as it comes and

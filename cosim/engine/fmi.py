@@ -3,15 +3,19 @@
 ``Fmi2Unit`` wraps fmpy's FMU2Slave; ``Fmi3Unit`` presents fmpy's FMU3Slave with the same
 FMI 2.0 calls (fmi3SetFloat64 as fmi2SetReal, and so on), so the stepping code of
 cosim/engine/master.py is the same for both.  ``check_fmu_file`` refuses a file that is not a
-loadable co-simulation FMU before anything is extracted.
+loadable co-simulation FMU before anything is extracted; ``unpacked`` extracts FMU files once
+for the masters of many runs.
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import shutil
+import tempfile
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import Dict, Iterable, Iterator, List, Optional, Sequence
 
-from fmpy import read_model_description
+from fmpy import extract, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
@@ -171,3 +175,40 @@ def check_fmu_file(path: Path):
                          f"modelDescription does not match its binaries (it has: "
                          f"{', '.join(have) or 'no binaries'}); refusing to load it")
     return md
+
+
+# (file, size, mtime) of an FMU -> the folder ``unpacked`` extracted it to
+_UNPACKED: Dict[tuple, str] = {}
+
+
+def _file_key(path: Path) -> tuple:
+    st = path.stat()
+    return str(path.resolve()), st.st_size, st.st_mtime_ns
+
+
+def extracted(path: Path, into: Path) -> str:
+    """The folder of FMU ``path`` extracted: the one ``unpacked`` made, else a new one ``into``."""
+    shared = _UNPACKED.get(_file_key(path))
+    return shared if shared is not None else extract(str(path), unzipdir=str(into))
+
+
+@contextlib.contextmanager
+def unpacked(paths: Iterable[Path]) -> Iterator[None]:
+    """Extract each FMU file once for every Master made in the block, here and in the processes
+    forked in it (run.py's runs: 60 ms an FMU, every run); the folders go at the end.  A file
+    changed meanwhile is extracted anew by the Master that opens it."""
+    tmp = Path(tempfile.mkdtemp(prefix="wmr_fmus_"))
+    keys = []
+    try:
+        for i, path in enumerate(dict.fromkeys(Path(p) for p in paths)):
+            try:
+                key = _file_key(path)
+                _UNPACKED[key] = extract(str(path), unzipdir=str(tmp / f"{i}-{path.stem}"))
+            except Exception:  # noqa: BLE001 - left to the run's Master, which says what is wrong
+                continue
+            keys.append(key)
+        yield
+    finally:
+        for key in keys:
+            _UNPACKED.pop(key, None)
+        shutil.rmtree(tmp, ignore_errors=True)

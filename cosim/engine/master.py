@@ -42,11 +42,10 @@ from pathlib import Path
 from typing import Callable, Dict, Optional, Sequence
 
 import numpy as np
-from fmpy import extract
 from fmpy.fmi2 import fmi2Integer, fmi2Real, fmi2ValueReference
 
 from cosim.engine.connections import Connection, FmuInstance, connect_by_name
-from cosim.engine.fmi import CosimError, Fmi2Unit, Fmi3Unit, check_fmu_file
+from cosim.engine.fmi import CosimError, Fmi2Unit, Fmi3Unit, check_fmu_file, extracted
 from cosim.engine.schedule import ORDERS, decimation_factor
 
 
@@ -72,7 +71,7 @@ class Master:
             for inst in instances:
                 path = Path(inst.path)
                 md = check_fmu_file(path)
-                d = extract(str(path), unzipdir=str(self._tmp / inst.name))
+                d = extracted(path, self._tmp / inst.name)
                 descriptions[inst.name], unzip[inst.name] = md, d
             self.connections = list(connections) if connections is not None else \
                 connect_by_name(instances, descriptions)
