@@ -134,3 +134,39 @@ def test_run_recordings_carry_a_blueprint(short_run):
     for name in ("paper-circle-asmc", "compare-paper-circle"):
         reader = RrdReader(str(out / f"{name}.rrd"))
         assert len(reader.recordings()) == 1 and len(reader.blueprints()) == 1
+
+
+def test_unpacked_extracts_each_fmu_once_for_the_masters_made_in_it(fmu_dir, tmp_path):
+    """cosim/engine/fmi.py unpacked (run.py's runs): the masters made in the block share one
+    extraction of each FMU and step as a master with its own; the folders go with the block; a
+    file changed meanwhile, or one that cannot be extracted, is left to the Master."""
+    import shutil
+
+    from cosim.engine import Master
+    from cosim.engine.fmi import extracted, unpacked
+    from cosim.engine.system import closed_loop
+    insts, conns = closed_loop("asmc", fmu_dir)
+
+    def run():
+        rows = []
+        with Master(insts, step=1e-3, connections=conns) as m:
+            m.initialize()
+            m.run(0.05, on_block=lambda t, r: rows.append(r.copy()))
+            return {n: u.slave.unzipDirectory for n, u in m.units.items()}, np.concatenate(rows)
+
+    own, ref = run()
+    with unpacked([i.path for i in insts] + [tmp_path / "missing.fmu"]):
+        first, rows1 = run()
+        second, rows2 = run()
+        assert first == second and all(Path(d).is_dir() for d in first.values())
+        assert set(first.values()).isdisjoint(own.values())
+    assert np.array_equal(rows1, ref) and np.array_equal(rows2, ref)
+    assert not any(Path(d).exists() for d in first.values())
+    copy = tmp_path / "WmrPlant.fmu"
+    shutil.copy(fmu_dir / "WmrPlant.fmu", copy)
+    with unpacked([copy]):
+        shared = extracted(copy, tmp_path / "a")
+        assert Path(shared).is_dir() and not (tmp_path / "a").exists()
+        st = copy.stat()
+        os.utime(copy, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
+        assert Path(extracted(copy, tmp_path / "b")) == tmp_path / "b"
