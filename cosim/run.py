@@ -335,11 +335,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                              out_dir=out, order=args.order, keep_arrays=compare, progress=progress,
                              connect=args.connect))
     n_workers = args.jobs or min(len(jobs), os.cpu_count() or 1)
-    if args.connect is None:
-        # every run records: rerun's import (0.4 s) is made once here, before the runs' processes
-        # fork, not once in each (rerun's fork handler makes a fork after its import safe; a
-        # viewer connection, --connect, is left to import it in its own process)
-        importlib.import_module("cosim.record.writer")
+    # every run records: rerun's import (0.4 s) is made once here, before the runs' processes
+    # fork, not once in each (rerun's fork handler makes a fork after its import safe; a live
+    # viewer too gets every sample: tests/test_machine_faults.py test_connect_still_streams...)
+    importlib.import_module("cosim.record.writer")
     t0 = time.perf_counter()
     # each run in its own process, killed past --timeout (a hung FMU cannot be stopped otherwise);
     # the FMUs extracted once for all of them
