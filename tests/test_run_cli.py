@@ -170,3 +170,18 @@ def test_unpacked_extracts_each_fmu_once_for_the_masters_made_in_it(fmu_dir, tmp
         st = copy.stat()
         os.utime(copy, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
         assert Path(extracted(copy, tmp_path / "b")) == tmp_path / "b"
+
+
+def test_check_fmu_file_reads_a_file_once_and_a_changed_one_again(fmu_dir, tmp_path):
+    """cosim/engine/fmi.py: the modelDescription of a checked FMU file is kept by its path, size
+    and mtime; a file changed since (here: made no FMU) is checked anew."""
+    import shutil
+
+    from cosim.engine.fmi import check_fmu_file
+    copy = tmp_path / "WmrPlant.fmu"
+    shutil.copy(fmu_dir / "WmrPlant.fmu", copy)
+    md = check_fmu_file(copy)
+    assert check_fmu_file(copy) is md and md.coSimulation.modelIdentifier == "WmrPlant"
+    copy.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a zip archive"):
+        check_fmu_file(copy)

@@ -150,6 +150,9 @@ def check_fmu_file(path: Path):
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"FMU file {path} does not exist")
+    key = _file_key(path)
+    if key in _CHECKED:      # a run checks each FMU three times: run.py, closed_loop, its Master
+        return _CHECKED[key]
     if not zipfile.is_zipfile(path):
         raise ValueError(f"FMU {path} is not a zip archive, so not an FMU")
     with zipfile.ZipFile(path) as zf:
@@ -174,10 +177,13 @@ def check_fmu_file(path: Path):
         raise ValueError(f"FMU {path} declares modelIdentifier '{mid}' but has no {lib}: its "
                          f"modelDescription does not match its binaries (it has: "
                          f"{', '.join(have) or 'no binaries'}); refusing to load it")
+    _CHECKED[key] = md
     return md
 
 
-# (file, size, mtime) of an FMU -> the folder ``unpacked`` extracted it to
+# (file, size, mtime) of an FMU -> its modelDescription, once check_fmu_file passed it (a
+# forked run inherits what run.py checked), and the folder ``unpacked`` extracted it to
+_CHECKED: Dict[tuple, object] = {}
 _UNPACKED: Dict[tuple, str] = {}
 
 
@@ -195,7 +201,7 @@ def extracted(path: Path, into: Path) -> str:
 @contextlib.contextmanager
 def unpacked(paths: Iterable[Path]) -> Iterator[None]:
     """Extract each FMU file once for every Master made in the block, here and in the processes
-    forked in it (run.py's runs: 60 ms an FMU, every run); the folders go at the end.  A file
+    forked in it (run.py's runs: 30-40 ms an FMU, every run); the folders go at the end.  A file
     changed meanwhile is extracted anew by the Master that opens it."""
     tmp = Path(tempfile.mkdtemp(prefix="wmr_fmus_"))
     keys = []
